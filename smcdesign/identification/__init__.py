@@ -1,0 +1,1 @@
+"""Identification of LuGre friction and drive parameters from measured data."""
