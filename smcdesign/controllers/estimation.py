@@ -1,0 +1,144 @@
+"""Estimators used by the controllers: differences, the LuGre friction observer, a Kalman filter.
+
+* Velocity by first difference and acceleration by difference of the measured position, as
+  the paper does (Section 2 and eq. 12).
+* The friction estimate F̂ from a LuGre observer fed with the measured velocity. Its bristle
+  state is advanced with the exact solution of dz/dt = v − a z (a = σ0|v|/g(v)) for v held
+  over the sample, so the update is stable for any sample time (an explicit Euler update
+  diverges once σ0|v|T/g(v) > 2).
+* A steady-state Kalman filter for the unmeasured two-mass states, designed with
+  python-control (``dlqe``) on the frictionless linearised two-mass model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from smcdesign.friction import LuGreParams, stribeck_expr
+
+__all__ = [
+    "lugre_observer_update",
+    "KalmanEstimator",
+    "design_kalman",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def lugre_observer_update(z: Any, v: Any, p: LuGreParams, T: float) -> tuple[Any, Any]:
+    """One sample of the LuGre friction observer driven by the measured velocity.
+
+    Parameters
+    ----------
+    z : expression
+        Observer bristle state ẑ[k] [rad].
+    v : expression
+        Measured velocity over the last sample [rad/s].
+    p : LuGreParams
+        Nominal friction parameters (torque units).
+    T : float
+        Sample period [s].
+
+    Returns
+    -------
+    (z_next, F_hat)
+        ẑ[k+1] and the friction estimate F̂[k] = σ0 ẑ + σ1 dẑ/dt + σ2 v [N·m] evaluated with
+        the state at the end of the sample (the latest information available).
+    """
+    g_pos = stribeck_expr(v, p.fc, p.fs, p.vs, p.delta)
+    if p.asymmetric:
+        g_neg = stribeck_expr(v, p.fc_negative, p.fs_negative, p.vs_negative, p.delta)
+        g = ca.if_else(v >= 0, g_pos, g_neg)
+        s2 = ca.if_else(v >= 0, p.sigma2, p.sigma2_negative)
+    else:
+        g = g_pos
+        s2 = p.sigma2
+    a = p.sigma0 * ca.fabs(v) / g
+    decay = ca.exp(-a * T)
+    # z(T) = z e^{-aT} + (v/a)(1 - e^{-aT}); v/a = sign(v) g/σ0 (0 at v = 0)
+    z_next = z * decay + ca.sign(v) * (g / p.sigma0) * (1 - decay)
+    dz = v - a * z_next
+    f_hat = p.sigma0 * z_next + p.sigma1 * dz + s2 * v
+    return z_next, f_hat
+
+
+@dataclass(frozen=True)
+class KalmanEstimator:
+    """Steady-state (predictor–corrector) Kalman filter of a discrete linear model.
+
+    x̂⁻[k+1] = A x̂[k] + B u[k];  x̂[k] = x̂⁻[k] + L (y[k] − C x̂⁻[k]).
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+        Discrete model (ZOH at ``T``), input torque [N·m], output slide position [m].
+    L : ndarray
+        Kalman gain from python-control ``dlqe``.
+    T : float
+        Sample period [s].
+    states : tuple of str
+        State names of the model.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    L: FloatArray
+    T: float
+    states: tuple[str, ...]
+
+    def correct_expr(self, x_pred: Any, y: Any) -> Any:
+        """Measurement update x̂ = x̂⁻ + L (y − C x̂⁻) as a CasADi expression."""
+        innov = y - ca.mtimes(ca.DM(self.C), x_pred)
+        return x_pred + ca.mtimes(ca.DM(self.L), innov)
+
+    def predict_expr(self, x_hat: Any, u: Any) -> Any:
+        """Time update x̂⁻ = A x̂ + B u as a CasADi expression."""
+        return ca.mtimes(ca.DM(self.A), x_hat) + ca.mtimes(ca.DM(self.B), u)
+
+
+def design_kalman(
+    model: Any,
+    T: float,
+    *,
+    process_noise_torque: float = 5e-3,
+    measurement_noise: float = 2e-9,
+) -> KalmanEstimator:
+    """Design a steady-state Kalman filter for a plant's frictionless linear model.
+
+    Parameters
+    ----------
+    model : PlantModel
+        Plant whose states are estimated (typically the nominal two-mass model).
+    T : float
+        Sample period [s].
+    process_noise_torque : float
+        Standard deviation of the unknown torque (friction error) entering at the input
+        [N·m]; the default 5 mN·m is ~15 % of the testbed's Coulomb torque.
+    measurement_noise : float
+        Standard deviation of the slide measurement [m] (interferometer noise and
+        quantization q/√12).
+
+    Returns
+    -------
+    KalmanEstimator
+    """
+    import control
+
+    lin = model.linearize(friction="none")
+    sysd = control.c2d(control.ss(lin.A, lin.B, lin.C[0:1, :], 0), T, method="zoh")
+    A = np.asarray(sysd.A)
+    B = np.asarray(sysd.B)
+    C = np.asarray(sysd.C)
+    G = B
+    QN = np.array([[process_noise_torque**2]])
+    RN = np.array([[measurement_noise**2]])
+    L, _, _ = control.dlqe(A, G, C, QN, RN)
+    return KalmanEstimator(
+        A=A, B=B, C=C, L=np.asarray(L), T=float(T), states=tuple(lin.state_labels)
+    )
