@@ -34,6 +34,7 @@ def simulate_from_config(cfg: dict[str, Any], source: str = "<config>") -> Any:
     tb = Testbed.load(cfg["testbed"]) if "testbed" in cfg else Testbed.load()
     c = dict(cfg.get("controller", {}))
     kind = c.pop("kind", "vgsmc")
+    ctrl: Any
     try:
         if kind == "vgsmc":
             ctrl = tb.smc(gain="variable", **c)
@@ -42,7 +43,9 @@ def simulate_from_config(cfg: dict[str, Any], source: str = "<config>") -> Any:
         elif kind == "pid":
             ctrl = tb.pid(**c)
         else:
-            raise ConfigError(f"{source}: [controller] kind must be vgsmc, smc or pid, got {kind!r}")
+            raise ConfigError(
+                f"{source}: [controller] kind must be vgsmc, smc or pid, got {kind!r}"
+            )
     except TypeError as exc:
         raise ConfigError(f"{source}: [controller]: {exc}") from None
     if "reference" not in cfg:

@@ -166,7 +166,7 @@ class ClosedLoop:
             n_steps = int(round(t_final / self.T))
         if not isinstance(n_steps, int) or n_steps < 1:
             raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-        t = self.T * np.arange(n_steps + 1)
+        t = self.T * np.arange(n_steps + 1, dtype=np.float64)
         tk = t[:-1]
         if reference is None:
             ref = np.zeros((3, n_steps))

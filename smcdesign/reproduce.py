@@ -258,7 +258,8 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     if quick:
         vels = np.array([-100e-6, -10e-6, 10e-6, 100e-6])
     fmap = friction_map(tb, vels)
-    vgrid = np.concatenate([-np.logspace(-6, -3, 100)[::-1], np.logspace(-6, -3, 100)])
+    # NaN between the two branches so the plotted curve does not join them through zero
+    vgrid = np.concatenate([-np.logspace(-6, -3, 100)[::-1], [np.nan], np.logspace(-6, -3, 100)])
     from smcdesign.friction import LuGre
 
     true_v = LuGre(tb.friction).steady_state(vgrid / tb.mech.lead) / tb.mech.k_u
