@@ -1,0 +1,121 @@
+"""End-to-end: `smcdesign reproduce` and `smcdesign simulate` through the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smcdesign.cli import main
+
+EXPERIMENTS = (
+    "vgsmc_sine_1um_2hz", "vgsmc_step_1um", "vgsmc_step_2p5um", "smc_sine_1um_2hz",
+    "smc_step_1um", "smc_step_2p5um", "smc2x_sine_1um_2hz", "vgsmc_literal_sine_1um_2hz",
+)
+FIELDS = (
+    "rms_error_nm", "max_error_nm", "steady_state_error_nm", "overshoot_pct", "u_min_V",
+    "u_max_V", "chatter_tv_V_per_s", "K_mean_V", "K_max_V",
+)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("study")
+    assert main(["reproduce", "--out", str(out), "--quick"]) == 0
+    return out
+
+
+def test_reproduce_writes_report_metrics_and_figures(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    for name in EXPERIMENTS:
+        assert name in doc["experiments"], name
+        for f in FIELDS:
+            assert f in doc["experiments"][name], (name, f)
+    report = (study / "report.md").read_text()
+    assert "| claim | paper | measured here | reproduced |" in report
+    figs = sorted(p.name for p in (study / "figures").glob("*.png"))
+    assert "fig02_friction_map.png" in figs and "fig03_open_loop_100mV.png" in figs
+    assert len(figs) >= 12  # Figs. 2-12 of the paper plus extras
+    # every image referenced in the report exists
+    for line in report.splitlines():
+        if line.startswith("!["):
+            path = line.split("(", 1)[1].rstrip(")")
+            assert (study / path).is_file(), path
+
+
+def test_reproduce_physics_of_the_study(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    ex = doc["experiments"]
+    # the paper's rule: conventional K = mean of the variable gain on the sine
+    assert ex["smc_sine_1um_2hz"]["K_mean_V"] == pytest.approx(
+        ex["vgsmc_sine_1um_2hz"]["K_mean_V"], rel=1e-12)
+    assert ex["smc2x_sine_1um_2hz"]["K_mean_V"] == pytest.approx(
+        2 * ex["vgsmc_sine_1um_2hz"]["K_mean_V"], rel=1e-12)
+    # the as-printed pairing winds K up far beyond the causal one (documented finding)
+    assert ex["vgsmc_literal_sine_1um_2hz"]["K_max_V"] > 10 * ex["vgsmc_sine_1um_2hz"]["K_max_V"]
+    # the causal gain stays bounded well inside the DAC range
+    assert ex["vgsmc_sine_1um_2hz"]["K_max_V"] < 1.0
+    # Fig. 2 calibration: positive breakaway near +0.4 V, negative threshold smaller
+    fm = doc["extra"]["friction_map"]
+    assert 0.3 < fm["positive_threshold_V"] < 0.5
+    assert abs(fm["negative_threshold_V"]) < fm["positive_threshold_V"]
+    # Fig. 3: 100 mV gives a sub-micrometre displacement
+    assert 0.0 < doc["extra"]["open_loop_100mV"]["final_displacement_um"] < 1.0
+
+
+def test_reproduce_claims_are_stated_with_a_verdict(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    assert len(doc["claims"]) >= 6
+    for c in doc["claims"]:
+        assert c["reproduced"] in ("yes", "no")
+        assert c["measured"]
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_simulate_writes_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = _write(tmp_path / "run.toml", """
+duration = 0.2
+seed = 3
+[controller]
+kind = "vgsmc"
+[reference]
+kind = "sine"
+amplitude = 1e-6
+frequency_hz = 2.0
+""")
+    out = tmp_path / "run.csv"
+    assert main(["simulate", "--config", str(cfg), "--out", str(out)]) == 0
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    assert data.size == 1000  # 0.2 s at 5 kHz
+    assert {"t", "v_cmd", "K", "y", "r"} <= set(data.dtype.names)
+    info = json.loads(capsys.readouterr().out)
+    assert info["samples"] == 1000
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("duration = 0.1\n[controller]\nkind = 'bogus'\n[reference]\nkind='step'\namplitude=1e-6\n",
+         "kind must be"),
+        ("duration = 0.1\n[controller]\nkind = 'vgsmc'\nlam = -1.0\n"
+         "[reference]\nkind='step'\namplitude=1e-6\n", "lam"),
+        ("duration = 0.1\n[controller]\nkind = 'vgsmc'\n", "reference"),
+        ("duration = 0.1\nbogus = 1\n", "unknown key"),
+        ("duration = [\n", "invalid TOML"),
+    ],
+)
+def test_simulate_bad_config_one_line_exit_2_no_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, needle: str
+) -> None:
+    cfg = _write(tmp_path / "bad.toml", text)
+    out = tmp_path / "run.csv"
+    assert main(["simulate", "--config", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+    assert not out.exists()
