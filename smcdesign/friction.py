@@ -18,11 +18,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -48,15 +49,29 @@ class LuGrePassivityWarning(UserWarning):
     """The parameter set violates a dissipativity/passivity condition of the LuGre model."""
 
 
-def _check_positive(name: str, value: float, unit: str, *, allow_zero: bool = False) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number [{unit}], got {value!r}")
+def _fmt(value: Any) -> str:
+    """repr of a value for messages; numpy scalars print as plain Python numbers."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return repr(float(value))
+    return repr(value)
+
+
+def _check_positive(name: str, value: Any, unit: str, *, allow_zero: bool = False) -> None:
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise ValueError(f"{name} must be a real number [{unit}], got {_fmt(value)}")
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite [{unit}], got {value!r}")
+        raise ValueError(f"{name} must be finite [{unit}], got {_fmt(value)}")
     if allow_zero and value < 0:
-        raise ValueError(f"{name} must be >= 0 [{unit}], got {value!r}")
+        raise ValueError(f"{name} must be >= 0 [{unit}], got {_fmt(value)}")
     if not allow_zero and value <= 0:
-        raise ValueError(f"{name} must be > 0 [{unit}], got {value!r}")
+        raise ValueError(f"{name} must be > 0 [{unit}], got {_fmt(value)}")
+
+
+def _check_finite_scalar(name: str, value: Any, unit: str) -> None:
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise ValueError(f"{name} must be a real number [{unit}], got {_fmt(value)}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite [{unit}], got {_fmt(value)}")
 
 
 _FIELD_UNITS = {
@@ -121,6 +136,14 @@ class LuGreParams:
     sigma2_neg: float | None = None
 
     def __post_init__(self) -> None:
+        self._validate()
+        # store plain floats (numpy scalars and ints are accepted on input)
+        for f in dataclasses.fields(self):
+            val = getattr(self, f.name)
+            if val is not None:
+                object.__setattr__(self, f.name, float(val))
+
+    def _validate(self) -> None:
         _check_positive("sigma0", self.sigma0, _FIELD_UNITS["sigma0"])
         _check_positive("sigma1", self.sigma1, _FIELD_UNITS["sigma1"], allow_zero=True)
         _check_positive("sigma2", self.sigma2, _FIELD_UNITS["sigma2"], allow_zero=True)
@@ -130,7 +153,7 @@ class LuGreParams:
         _check_positive("delta", self.delta, _FIELD_UNITS["delta"])
         if self.fs < self.fc:
             raise ValueError(
-                f"fs must be >= fc [N]: got fs={self.fs!r} < fc={self.fc!r}"
+                f"fs must be >= fc [N]: got fs={_fmt(self.fs)} < fc={_fmt(self.fc)}"
             )
         for name in ("fc_neg", "sigma2_neg"):
             val = getattr(self, name)
@@ -142,8 +165,8 @@ class LuGreParams:
                 _check_positive(name, val, _FIELD_UNITS[name])
         if self.fs_negative < self.fc_negative:
             raise ValueError(
-                f"fs_neg must be >= fc_neg [N]: got fs_neg={self.fs_negative!r} < "
-                f"fc_neg={self.fc_negative!r}"
+                f"fs_neg must be >= fc_neg [N]: got fs_neg={_fmt(self.fs_negative)} < "
+                f"fc_neg={_fmt(self.fc_negative)}"
             )
 
     # effective negative-side values -------------------------------------------------
@@ -287,6 +310,11 @@ def stribeck_expr(v: Any, fc: Any, fs: Any, vs: Any, delta: Any = 2.0) -> Any:
     return fc + (fs - fc) * ca.exp(-expo)
 
 
+def _same(a: Any, b: Any) -> bool:
+    """True when both are numbers and equal (symbolic parameters are never "the same")."""
+    return isinstance(a, float) and isinstance(b, float) and a == b
+
+
 def lugre_rhs(z: Any, v: Any, p: Any) -> tuple[Any, Any]:
     """LuGre bristle rate and friction force as CasADi expressions.
 
@@ -311,13 +339,18 @@ def lugre_rhs(z: Any, v: Any, p: Any) -> tuple[Any, Any]:
     else:
         s0, s1, s2, fc, fs, vs, de, fcn, fsn, vsn, s2n = (p[i] for i in range(11))
         asym = True
-    g_pos = stribeck_expr(v, fc, fs, vs, de)
     if asym:
-        g_neg = stribeck_expr(v, fcn, fsn, vsn, de)
-        g = ca.if_else(v >= 0, g_pos, g_neg)
-        visc = ca.if_else(v >= 0, s2, s2n) * v
+        # select the side's parameters first so that one exponential is evaluated
+        # (``if_else`` evaluates both branches)
+        pos = v >= 0
+        fc_v = ca.if_else(pos, fc, fcn)
+        fs_v = ca.if_else(pos, fs, fsn)
+        vs_v = vs if _same(vs, vsn) else ca.if_else(pos, vs, vsn)
+        s2_v = s2 if _same(s2, s2n) else ca.if_else(pos, s2, s2n)
+        g = stribeck_expr(v, fc_v, fs_v, vs_v, de)
+        visc = s2_v * v
     else:
-        g = g_pos
+        g = stribeck_expr(v, fc, fs, vs, de)
         visc = s2 * v
     dz = v - ca.fabs(v) * s0 * z / g
     force = s0 * z + s1 * dz + visc
@@ -342,13 +375,13 @@ def validate_time_series(
         raise ValueError(f"t must have at least 2 samples, got {tt.size}")
     bad = np.flatnonzero(~np.isfinite(tt))
     if bad.size:
-        raise ValueError(f"t[{bad[0]}] is not finite ({tt[bad[0]]!r})")
+        raise ValueError(f"t[{bad[0]}] is not finite ({_fmt(tt[bad[0]])})")
     dt = np.diff(tt)
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         i = int(bad[0]) + 1
         raise ValueError(
-            f"t must be strictly increasing: t[{i}]={tt[i]!r} <= t[{i - 1}]={tt[i - 1]!r}"
+            f"t must be strictly increasing: t[{i}]={_fmt(tt[i])} <= t[{i - 1}]={_fmt(tt[i - 1])}"
         )
     out: dict[str, FloatArray] = {}
     for name, sig in signals.items():
@@ -363,7 +396,7 @@ def validate_time_series(
             )
         bad = np.flatnonzero(~np.isfinite(s))
         if bad.size:
-            raise ValueError(f"{name}[{bad[0]}] is not finite ({s[bad[0]]!r})")
+            raise ValueError(f"{name}[{bad[0]}] is not finite ({_fmt(s[bad[0]])})")
         out[name] = s
     return tt, out
 
@@ -446,9 +479,7 @@ class MassResponse:
     z: FloatArray
     force: FloatArray
 
-    _fields: tuple[str, ...] = field(
-        default=("t", "applied", "position", "velocity", "z", "force"), repr=False
-    )
+    _fields: ClassVar[tuple[str, ...]] = ("t", "applied", "position", "velocity", "z", "force")
 
     def to_dict(self) -> dict[str, list[float]]:
         """Arrays as lists."""
@@ -507,7 +538,9 @@ class LuGreDiagnostics:
 # the model object
 # ---------------------------------------------------------------------------------------
 @lru_cache(maxsize=64)
-def _interval_integrator(kind: str, key: tuple[float, ...], rtol: float, atol: float) -> ca.Function:
+def _interval_integrator(
+    kind: str, key: tuple[float, ...], rtol: float, atol: float
+) -> ca.Function:
     """CVODES integrator over one input interval, normalised time τ ∈ [0, 1].
 
     State is scaled so that all components are O(1): bristle z by Fs/σ0, velocity by vs,
@@ -666,7 +699,7 @@ class LuGre:
         """
         tt, sig = validate_time_series(t, v=v)
         vv = sig["v"]
-        _check_positive("z0", abs(float(z0)), "m", allow_zero=True)
+        _check_finite_scalar("z0", z0, "m")
         p = self.params
         zs = max(p.fs, p.fs_negative) / p.sigma0
         integ = _interval_integrator("velocity", self._key(), self.rtol, self.atol)
@@ -711,9 +744,8 @@ class LuGre:
         tt, sig = validate_time_series(t, force=force)
         fa = sig["force"]
         _check_positive("mass", mass, "kg")
-        for name, val in (("x0", x0), ("v0", v0), ("z0", z0)):
-            if not math.isfinite(float(val)):
-                raise ValueError(f"{name} must be finite, got {val!r}")
+        for name, val, unit in (("x0", x0, "m"), ("v0", v0, "m/s"), ("z0", z0, "m")):
+            _check_finite_scalar(name, val, unit)
         p = self.params
         zs = max(p.fs, p.fs_negative) / p.sigma0
         vsc = min(p.vs, p.vs_negative)

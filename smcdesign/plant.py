@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,13 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+def _fmt(value: Any) -> str:
+    """repr of a value for messages; numpy scalars print as plain Python numbers."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return repr(float(value))
+    return repr(value)
+
 
 _UNITS = {
     "j_rot": "kg·m²",
@@ -76,7 +84,7 @@ class BallScrewParams:
         Nut rigidity K_Nut [N/m] (Table 1: 8.828e7).
     b_nut : float
         Nut damping B_Nut [N·s/m]. *Not in the paper*: assumed 200 N·s/m, which gives the
-        nut mode (≈ 2 kHz) a damping ratio near 0.01, typical of a preloaded ball nut.
+        nut mode (≈ 1.93 kHz) a damping ratio ≈ 0.015, typical of a preloaded ball nut.
     k_u : float
         Amplifier + motor torque gain K_u [N·m/V]. *Not in the paper*: assumed 0.1 N·m/V
         (a current-controlled servo amplifier at ~1 A/V into a ~0.1 N·m/A DC motor); the
@@ -100,15 +108,16 @@ class BallScrewParams:
         for f in dataclasses.fields(self):
             val = getattr(self, f.name)
             unit = _UNITS[f.name]
-            if not isinstance(val, (int, float)) or isinstance(val, bool):
-                raise ValueError(f"{f.name} must be a real number [{unit}], got {val!r}")
+            if not isinstance(val, numbers.Real) or isinstance(val, bool):
+                raise ValueError(f"{f.name} must be a real number [{unit}], got {_fmt(val)}")
             if not math.isfinite(val):
-                raise ValueError(f"{f.name} must be finite [{unit}], got {val!r}")
+                raise ValueError(f"{f.name} must be finite [{unit}], got {_fmt(val)}")
             if f.name in ("b_f", "b_nut"):
                 if val < 0:
-                    raise ValueError(f"{f.name} must be >= 0 [{unit}], got {val!r}")
+                    raise ValueError(f"{f.name} must be >= 0 [{unit}], got {_fmt(val)}")
             elif val <= 0:
-                raise ValueError(f"{f.name} must be > 0 [{unit}], got {val!r}")
+                raise ValueError(f"{f.name} must be > 0 [{unit}], got {_fmt(val)}")
+            object.__setattr__(self, f.name, float(val))
 
     @property
     def inertia(self) -> float:
@@ -218,6 +227,8 @@ class PlantModel:
 
     def initial_state(self, slide_position: float = 0.0) -> FloatArray:
         """Equilibrium state at rest with the slide at ``slide_position`` [m], z = 0."""
+        if not (isinstance(slide_position, numbers.Real) and math.isfinite(slide_position)):
+            raise ValueError(f"slide_position must be finite [m], got {_fmt(slide_position)}")
         x = np.zeros(self.nx)
         theta = slide_position / self.mech.lead
         x[0] = theta
@@ -252,7 +263,14 @@ class PlantModel:
         """
         import control
 
-        x0v = np.zeros(self.nx) if x0 is None else np.asarray(x0, float)
+        x0v = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).ravel()
+        if x0v.size != self.nx:
+            raise ValueError(f"x0 must have {self.nx} entries {self.states}, got {x0v.size}")
+        bad = np.flatnonzero(~np.isfinite(x0v))
+        if bad.size:
+            raise ValueError(f"x0[{bad[0]}] ({self.states[bad[0]]}) is not finite")
+        if not math.isfinite(float(u0)):
+            raise ValueError(f"u0 must be a finite torque [N·m], got {_fmt(u0)}")
         xs = ca.SX.sym("x", self.nx)
         us = ca.SX.sym("u")
         fx = self.f(xs, us)
@@ -269,7 +287,7 @@ class PlantModel:
         if friction in ("presliding", "none") and abs(x0v[iw]) > 0:
             raise ValueError(
                 f"friction={friction!r} linearises at rest: x0[omega] must be 0, "
-                f"got {x0v[iw]!r} rad/s (use friction='exact' while sliding)"
+                f"got {_fmt(x0v[iw])} rad/s (use friction='exact' while sliding)"
             )
         # At v = 0 the CasADi Jacobian of the LuGre model is the small-motion limit
         # (∂ż/∂v = 1, ∂F/∂z = σ0, ∂F/∂v = σ1 + σ2: CasADi differentiates |v| to sign(0) = 0),
@@ -300,8 +318,9 @@ class PlantModel:
     def modes(self) -> ModalData:
         """Natural frequencies [Hz] and damping of the frictionless linear model.
 
-        Rigid-body (zero) eigenvalues are dropped. For the two-mass model the flexure mode
-        (≈ 130 Hz, ζ ≈ 0.002) and the nut mode (≈ 2 kHz) come out.
+        Rigid-body (zero) eigenvalues are dropped, so the reduced model has no modes. For the
+        two-mass model with the Table 1 values the flexure mode (≈ 126 Hz, ζ ≈ 0.0022) and the
+        nut mode (≈ 1.93 kHz, ζ ≈ 0.015) come out.
         """
         sys = self.linearize(friction="none")
         ev = np.linalg.eigvals(np.asarray(sys.A))

@@ -15,6 +15,8 @@ tight Radau reference (``tests/test_simulate.py``; benchmark ``benchmarks/bench_
 from __future__ import annotations
 
 import math
+import numbers
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -33,10 +35,22 @@ __all__ = [
     "rk4_step",
     "default_substeps",
     "NonFiniteStateError",
+    "SubstepWarning",
     "DEFAULT_SAMPLE_TIME",
+    "check_finite",
+    "check_substeps",
+    "sliding_bristle_rate",
+    "max_steady_speed",
 ]
 
 FloatArray = NDArray[np.float64]
+
+def _fmt(value: Any) -> str:
+    """repr of a value for messages; numpy scalars print as plain Python numbers."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return repr(float(value))
+    return repr(value)
+
 
 #: The paper's 5 kHz control rate [s].
 DEFAULT_SAMPLE_TIME = 2e-4
@@ -46,15 +60,114 @@ class NonFiniteStateError(FloatingPointError):
     """A simulated state became NaN or infinite; the message names the step and time."""
 
 
-def default_substeps(model: PlantModel, T: float) -> int:
+class SubstepWarning(RuntimeWarning):
+    """The run reached speeds at which the fixed RK4 substep is unstable for the bristle mode."""
+
+
+#: RK4's stability limit on the negative real axis, h·λ ≈ 2.785.
+RK4_REAL_STABILITY_LIMIT = 2.785
+
+#: Accuracy target for the oscillatory (linear) modes: h·ρ <= 0.3.
+_OSC_HRHO = 0.3
+
+#: Stability target for the bristle mode while sliding: h·λ_slide <= 2.0 (margin to 2.785).
+_SLIDE_HLAMBDA = 2.0
+
+#: Upper bound on the default number of substeps (degenerate friction sets, e.g. Fc = 0).
+_MAX_DEFAULT_SUBSTEPS = 4096
+
+
+def sliding_bristle_rate(model: PlantModel, speed: ArrayLike) -> FloatArray:
+    """Rate |λ| = σ0 |ω| / g(ω) [1/s] of the bristle mode of the LuGre state at screw speed ω.
+
+    While sliding, ż = ω − |ω| σ0 z / g(ω) is a stable first-order lag whose rate grows with
+    the speed; it is the stiffest mode of the plant at high speed and sets the explicit step.
+    """
+    fp = model.friction
+    w = np.asarray(speed, dtype=float)
+    neg = w < 0
+    fc = np.where(neg, fp.fc_negative, fp.fc)
+    fs = np.where(neg, fp.fs_negative, fp.fs)
+    vs = np.where(neg, fp.vs_negative, fp.vs)
+    g = fc + (fs - fc) * np.exp(-(np.abs(w / vs) ** fp.delta))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.where(w == 0, 0.0, fp.sigma0 * np.abs(w) / g)
+    return np.asarray(rate, dtype=float)
+
+
+def _steady_speeds(model: PlantModel, torque: float) -> tuple[float, float]:
+    """Steady sliding speed magnitudes (positive side, negative side) [rad/s] under |torque|."""
+    fp = model.friction
+    out = []
+    for fc, s2 in ((fp.fc, fp.sigma2), (fp.fc_negative, fp.sigma2_negative)):
+        if torque <= fc:
+            out.append(0.0)
+        elif s2 > 0:
+            out.append((torque - fc) / s2)
+        else:
+            out.append(math.inf)
+    return out[0], out[1]
+
+
+def max_steady_speed(model: PlantModel, torque: float | None = None) -> float:
+    """Largest steady sliding speed [rad/s] under a constant torque [N·m] (default: the
+    actuator limit K_u·u_max), from torque = Fc + σ2 ω on each side; ``inf`` when σ2 = 0."""
+    u = model.mech.k_u * model.mech.u_max if torque is None else abs(float(torque))
+    return max(_steady_speeds(model, u))
+
+
+def _oscillatory_rate(model: PlantModel) -> float:
+    """Largest eigenvalue modulus [1/s] of the linearisation at rest with presliding friction."""
+    lin = model.linearize(friction="presliding")
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(lin.A)))))
+
+
+def _substeps_rule(model: PlantModel, T: float, rho: float, w_pos: float, w_neg: float) -> int:
+    """The two rules of :func:`default_substeps` for top speeds ``w_pos``, ``w_neg`` [rad/s]."""
+    n = max(4, int(math.ceil(T * rho / _OSC_HRHO)))
+    speeds = np.array([w for w in (w_pos, -w_neg) if math.isfinite(w) and w != 0.0])
+    if speeds.size:
+        rate = float(np.max(sliding_bristle_rate(model, speeds)))
+        if math.isfinite(rate):
+            n = max(n, int(math.ceil(T * rate / _SLIDE_HLAMBDA)))
+        else:
+            n = _MAX_DEFAULT_SUBSTEPS
+    return min(n, _MAX_DEFAULT_SUBSTEPS)
+
+
+def _check_period(T: Any) -> float:
+    if not (isinstance(T, numbers.Real) and not isinstance(T, bool)
+            and math.isfinite(float(T)) and float(T) > 0):
+        raise ValueError(f"T must be a finite sample period > 0 [s], got {_fmt(T)}")
+    return float(T)
+
+
+def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = None) -> int:
     """Default RK4 substeps for ``model`` at sample time ``T`` [s] (see module docstring).
 
-    Chosen so that h·ρ <= 0.3 where ρ is the largest modal frequency [rad/s] of the
-    frictionless linear model (and of the presliding LuGre oscillation), at least 4.
+    The substep h = T/n satisfies two rules, checked by the error study of
+    ``tests/test_simulate.py``:
+
+    * accuracy of the oscillatory modes: h·ρ <= 0.3, ρ the largest eigenvalue modulus of the
+      linearisation at rest with presliding friction (presliding pole pair, flexure and nut
+      modes);
+    * stability of the bristle mode while sliding: h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to
+      2.785 on the real axis), with ω_max the steady sliding speed at the actuator limit
+      K_u·u_max on each side (:func:`max_steady_speed`), or ``max_speed`` [rad/s] when given
+      (an experiment that knows its speed range). Without viscous friction the speed is
+      unbounded and only the run-time check of :func:`check_substeps` remains;
+
+    and n >= 4. The result is capped at 4096.
     """
-    lin = model.linearize(friction="presliding")
-    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(lin.A)))))
-    return max(4, int(math.ceil(T * rho / 0.3)))
+    T = _check_period(T)
+    if max_speed is None:
+        w_pos, w_neg = _steady_speeds(model, model.mech.k_u * model.mech.u_max)
+    else:
+        if not (isinstance(max_speed, numbers.Real) and not isinstance(max_speed, bool)
+                and math.isfinite(max_speed) and max_speed >= 0):
+            raise ValueError(f"max_speed must be finite and >= 0 [rad/s], got {_fmt(max_speed)}")
+        w_pos = w_neg = float(max_speed)
+    return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
 def rk4_step(f: ca.Function, nx: int, T: float, substeps: int) -> ca.Function:
@@ -95,6 +208,8 @@ class SimResult:
     signals : dict of str -> ndarray
         Extra per-sample signals (closed loop: command voltage, K, S, measurements, ...),
         each of length N.
+    substeps : int or None
+        RK4 substeps per sample used by the run (``None`` if not recorded).
     """
 
     t: FloatArray
@@ -105,6 +220,7 @@ class SimResult:
     friction: FloatArray
     states: tuple[str, ...]
     signals: dict[str, FloatArray] = field(default_factory=dict)
+    substeps: int | None = None
 
     def state(self, name: str) -> FloatArray:
         """State trajectory by name."""
@@ -167,9 +283,42 @@ def check_finite(t: FloatArray, x: FloatArray, names: tuple[str, ...]) -> None:
         )
 
 
+def check_substeps(
+    model: PlantModel, T: float, substeps: int, omega: ArrayLike, *, stacklevel: int = 3
+) -> None:
+    """Warn (:class:`SubstepWarning`) if h·σ0|ω|/g(ω) exceeded RK4's stability limit 2.785.
+
+    ``omega`` is the simulated screw speed [rad/s] at the sample times. Past that limit the
+    fixed-step result is wrong (the bristle state oscillates), even while it stays finite.
+    """
+    rate = sliding_bristle_rate(model, omega)
+    if rate.size == 0:
+        return
+    k = int(np.argmax(rate))
+    h = T / substeps
+    if h * rate[k] > RK4_REAL_STABILITY_LIMIT:
+        need = int(math.ceil(T * rate[k] / _SLIDE_HLAMBDA))
+        warnings.warn(
+            f"screw speed reached {float(np.asarray(omega, float)[k]):.4g} rad/s at sample {k}: "
+            f"the bristle mode (rate {rate[k]:.4g} 1/s) is beyond RK4's stability limit with "
+            f"{substeps} substeps of {h:.3g} s; results are unreliable, use substeps >= {need}",
+            SubstepWarning,
+            stacklevel=stacklevel,
+        )
+
+
 @lru_cache(maxsize=32)
 def _compiled_run(step: ca.Function, n: int) -> ca.Function:
     return step.mapaccum("run", n)
+
+
+@lru_cache(maxsize=32)
+def _compiled_run_with_output(step: ca.Function, h: ca.Function, n: int) -> ca.Function:
+    """N ZOH steps that also return h(x_k), k = 0..N−1, in the same compiled loop."""
+    x = ca.SX.sym("x", step.size1_in(0))
+    u = ca.SX.sym("u", step.size1_in(1))
+    fused = ca.Function("zoh_step_y", [x, u], [step(x, u), h(x)], ["x", "u"], ["xf", "y"])
+    return fused.mapaccum("run", n, [0], [0])
 
 
 class Simulator:
@@ -182,7 +331,19 @@ class Simulator:
     T : float
         Sample period [s] (default 200 µs = 5 kHz).
     substeps : int, optional
-        RK4 substeps per sample; default from :func:`default_substeps`.
+        RK4 substeps per sample, fixed for every run. By default (``None``) each run uses the
+        rule of :func:`default_substeps` for the top speed *that run* can reach: the steady
+        sliding speed under its largest torque |u| (or the initial speed if higher). For any
+        torque within the actuator range that is at most :attr:`substeps`, the count
+        :func:`default_substeps` gives at the actuator limit. The count used is recorded in
+        :attr:`SimResult.substeps`.
+
+    Attributes
+    ----------
+    substeps : int
+        The fixed count, or (default) the count at the actuator limit.
+    step : casadi.Function
+        ``step(x, u) -> x_next``: one ZOH sample with :attr:`substeps` RK4 substeps.
 
     Examples
     --------
@@ -191,23 +352,48 @@ class Simulator:
     >>> fp = LuGreParams(sigma0=30.0, sigma1=0.3, sigma2=0.01, fc=0.03, fs=0.04, vs=0.01)
     >>> sim = Simulator(reduced_order_model(friction=fp))
     >>> r = sim.simulate(np.full(100, 0.01))
-    >>> r.t.shape, r.x.shape
-    ((101,), (101, 3))
+    >>> r.t.shape, r.x.shape, r.substeps
+    ((101,), (101, 3), 4)
     """
 
-    def __init__(self, model: PlantModel, T: float = DEFAULT_SAMPLE_TIME, substeps: int | None = None):
+    def __init__(
+        self, model: PlantModel, T: float = DEFAULT_SAMPLE_TIME, substeps: int | None = None
+    ):
         if not isinstance(model, PlantModel):
             raise TypeError(f"model must be a PlantModel, got {type(model).__name__}")
-        if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
-            raise ValueError(f"T must be a finite sample period > 0 [s], got {T!r}")
+        T = _check_period(T)
+        if substeps is not None and (
+            not isinstance(substeps, numbers.Integral) or isinstance(substeps, bool)
+            or substeps < 1
+        ):
+            raise ValueError(f"substeps must be an integer >= 1, got {_fmt(substeps)}")
+        self.model: PlantModel = model
+        self.T: float = T
+        self._auto = substeps is None
+        self._steps: dict[int, ca.Function] = {}
+        self._rho = _oscillatory_rate(model) if self._auto else math.nan
         if substeps is None:
-            substeps = default_substeps(model, float(T))
-        if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        self.model = model
-        self.T = float(T)
-        self.substeps = substeps
-        self.step = rk4_step(model.f, model.nx, self.T, substeps)
+            w_pos, w_neg = _steady_speeds(model, model.mech.k_u * model.mech.u_max)
+            substeps = _substeps_rule(model, T, self._rho, w_pos, w_neg)
+        self.substeps: int = int(substeps)
+        self.step: ca.Function = self.step_function(self.substeps)
+
+    def step_function(self, substeps: int) -> ca.Function:
+        """The ZOH step ``(x, u) -> x_next`` with ``substeps`` RK4 substeps (cached)."""
+        if substeps not in self._steps:
+            self._steps[substeps] = rk4_step(self.model.f, self.model.nx, self.T, substeps)
+        return self._steps[substeps]
+
+    def substeps_for(self, u: ArrayLike, x0: ArrayLike | None = None) -> int:
+        """Substeps a run of torque ``u`` [N·m] from ``x0`` uses (see class docstring)."""
+        if not self._auto:
+            return self.substeps
+        uu = np.asarray(u, dtype=float)
+        u_top = float(np.max(np.abs(uu))) if uu.size else 0.0
+        w_pos, w_neg = _steady_speeds(self.model, u_top)
+        xs = self._x0(x0)
+        w0 = abs(float(xs[self.model.states.index("omega")]))
+        return _substeps_rule(self.model, self.T, self._rho, max(w_pos, w0), max(w_neg, w0))
 
     def simulate(
         self, u: ArrayLike, x0: ArrayLike | None = None, *, t0: float = 0.0
@@ -217,24 +403,36 @@ class Simulator:
         Raises
         ------
         ValueError
-            For a non-1-D, empty or non-finite ``u`` (naming the index) or a bad ``x0``.
+            For a non-1-D, empty or non-finite ``u`` (naming the index), a bad ``x0`` or a
+            non-finite ``t0``.
         NonFiniteStateError
             If the state blows up, naming the step.
+
+        Warns
+        -----
+        SubstepWarning
+            If the screw speed reached a value at which the substep is beyond RK4's stability
+            limit for the sliding bristle mode (see :func:`check_substeps`).
         """
+        if not (isinstance(t0, numbers.Real) and not isinstance(t0, bool)
+                and math.isfinite(t0)):
+            raise ValueError(f"t0 must be a finite time [s], got {_fmt(t0)}")
         uu = np.asarray(u, dtype=float)
         if uu.ndim != 1 or uu.size == 0:
             raise ValueError(f"u must be a non-empty 1-D array, got shape {uu.shape}")
         bad = np.flatnonzero(~np.isfinite(uu))
         if bad.size:
-            raise ValueError(f"u[{bad[0]}] is not finite ({uu[bad[0]]!r})")
+            raise ValueError(f"u[{bad[0]}] is not finite ({_fmt(uu[bad[0]])})")
         xs = self._x0(x0)
         n = uu.size
-        run = _compiled_run(self.step, n)
-        xf = np.asarray(run(xs, uu[None, :])).T
-        x = np.vstack([xs, xf])
-        t = t0 + self.T * np.arange(n + 1)
+        substeps = self.substeps_for(uu, xs)
+        run = _compiled_run_with_output(self.step_function(substeps), self.model.h, n)
+        xf, yk = run(xs, uu[None, :])
+        x = np.vstack([xs, np.asarray(xf).T])
+        t = float(t0) + self.T * np.arange(n + 1)
         check_finite(t, x, self.model.states)
-        y = np.asarray(self.model.h.map(n + 1)(x.T)).T
+        check_substeps(self.model, self.T, substeps, x[:, self.model.states.index("omega")])
+        y = np.vstack([np.asarray(yk).T, np.asarray(self.model.h(x[-1])).ravel()])
         return SimResult(
             t=t,
             x=x,
@@ -243,6 +441,7 @@ class Simulator:
             velocity=y[:, 1],
             friction=y[:, 2],
             states=self.model.states,
+            substeps=substeps,
         )
 
     def _x0(self, x0: ArrayLike | None) -> FloatArray:

@@ -139,6 +139,7 @@ def design_kalman(
     QN = np.array([[process_noise_torque**2]])
     RN = np.array([[measurement_noise**2]])
     L, _, _ = control.dlqe(A, G, C, QN, RN)
+    L = np.linalg.solve(A, L)  # dlqe gives the predictor gain A·M; the corrector needs M
     return KalmanEstimator(
         A=A, B=B, C=C, L=np.asarray(L), T=float(T), states=tuple(lin.state_labels)
     )

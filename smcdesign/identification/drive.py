@@ -1,0 +1,353 @@
+"""Drive-parameter fit (inertia, viscous, Coulomb, offset) from a position/torque trajectory.
+
+Model, at screw speeds outside a dead-band around zero::
+
+    u = J a + b v + Fc sign(v) + offset            (symmetric)
+    u = J a + b v + Fc+ [v > 0] − Fc− [v < 0]     (per direction; the offset is then not
+                                                   separable from the two levels)
+
+Processing: the recorded torque (held over each sample, ZOH) is first shifted by half a
+sample to the sample instants (``zoh_align``); position and torque are then low-pass
+filtered with the *same* zero-phase Butterworth filter (``scipy.signal.sosfiltfilt``), so the
+linear relation between them is preserved; velocity and acceleration are central
+differences of the filtered position (accurate to (ωT)²/6 well inside the pass band). The
+Coulomb regressor sign(v) (and the constant) is built at the full rate and passed through the
+same filter, so that it is smeared at reversals exactly like the torque. The filter's edge
+transients are trimmed and the signals decimated. Samples with |v| below the dead-band,
+widened by one filter period each way, are excluded (presliding, Stribeck and the bristle
+transient after reversals are not Coulomb friction). The linear least-squares problem is solved on column-scaled regressors;
+its condition number is reported and warned about when large. Standard errors use a
+Newey-West (Bartlett) covariance, because the residuals of filtered, densely sampled data
+are autocorrelated; this also makes the fit usable on closed-loop data, where the torque is
+correlated with the measurement noise only through the (filtered-out) high frequencies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import butter, sosfiltfilt
+
+from smcdesign.errors import DataError
+from smcdesign.identification._common import (
+    VERSION,
+    fit_metrics,
+    new_figure,
+    save_or_return,
+    warn,
+    write_json,
+)
+from smcdesign.identification.data import MeasuredData, as_measured
+
+__all__ = ["DriveFit", "DriveFitResult"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DriveFitResult:
+    """Result of a drive fit (maps to the ``drive-fit`` JSON).
+
+    Attributes
+    ----------
+    params : dict of str to float
+        ``inertia`` [kg·m²], ``viscous`` [N·m·s/rad], ``coulomb`` [N·m] and ``offset``
+        [N·m] (symmetric) or ``coulomb`` / ``coulomb_neg`` (per direction, ``offset`` 0).
+    stderr : dict of str to float
+        Newey-West standard errors.
+    condition_number : float
+        2-norm condition number of the column-scaled regressor.
+    time, force, predicted, residuals : ndarray
+        The samples used (after filtering, decimation and dead-band) [s], [N·m].
+    velocity, acceleration : ndarray
+        Their estimated speed [rad/s] and acceleration [rad/s²].
+    rmse, r2 : float
+        Torque RMSE [N·m] and R².
+    n, n_total : int
+        Samples used and samples in the data.
+    cutoff_hz, deadband : float
+        Filter cut-off [Hz] and dead-band [rad/s] used.
+    """
+
+    params: Mapping[str, float]
+    stderr: Mapping[str, float]
+    condition_number: float
+    time: FloatArray
+    force: FloatArray
+    predicted: FloatArray
+    residuals: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    rmse: float
+    r2: float
+    n: int
+    n_total: int
+    cutoff_hz: float
+    deadband: float
+    units: Mapping[str, str] = dataclasses.field(
+        default_factory=lambda: {
+            "time": "s", "position": "rad", "force": "N·m", "inertia": "kg·m²",
+            "viscous": "N·m·s/rad",
+        }
+    )
+
+    KIND = "drive-fit"
+
+    def interval(self, name: str, k: float = 3.0) -> tuple[float, float]:
+        """``value ± k·stderr``."""
+        return (self.params[name] - k * self.stderr[name], self.params[name] + k * self.stderr[name])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit JSON structure."""
+        return {
+            "kind": self.KIND,
+            "smcdesign": VERSION,
+            "units": dict(self.units),
+            "params": dict(self.params),
+            "stderr": dict(self.stderr),
+            "fit": {
+                "rmse": self.rmse, "r2": self.r2, "n": self.n, "n_total": self.n_total,
+                "condition_number": self.condition_number, "cutoff_hz": self.cutoff_hz,
+                "deadband": self.deadband,
+            },
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON (atomic)."""
+        return write_json(path, self.to_dict())
+
+    def plot(self, path: str | Path | None = None) -> Any:
+        """Measured (filtered) and fitted torque and the residuals against time."""
+        fig, (ax, axr) = new_figure(2, sharex=True)
+        ax.plot(self.time, self.force, ".", ms=2, label="torque (filtered)")
+        ax.plot(self.time, self.predicted, ".", ms=1.5, label="fit")
+        ax.set_ylabel("torque [N·m]")
+        ax.legend()
+        axr.plot(self.time, self.residuals, ".", ms=2)
+        axr.set_ylabel("residual [N·m]")
+        axr.set_xlabel("time [s]")
+        p = self.params
+        ax.set_title(
+            f"drive fit: J={p['inertia']:.4g} kg·m², b={p['viscous']:.3g}, "
+            f"Fc={p['coulomb']:.3g}, cond {self.condition_number:.3g}"
+        )
+        for a in (ax, axr):
+            a.grid(True, alpha=0.3)
+        return save_or_return(fig, path)
+
+
+def _newey_west(X: FloatArray, r: FloatArray, lag: int) -> FloatArray:
+    """HAC covariance (XᵀX)⁻¹ S (XᵀX)⁻¹ with Bartlett weights up to ``lag``."""
+    xr = X * r[:, None]
+    S = xr.T @ xr
+    for lg in range(1, min(lag, X.shape[0] - 1) + 1):
+        w = 1.0 - lg / (lag + 1.0)
+        G = xr[lg:].T @ xr[:-lg]
+        S += w * (G + G.T)
+    n, p = X.shape
+    inv = np.linalg.inv(X.T @ X)
+    return inv @ S @ inv * (n / max(n - p, 1))
+
+
+class DriveFit:
+    """Least-squares estimator of inertia, viscous and Coulomb friction and torque offset.
+
+    Parameters
+    ----------
+    cutoff_hz : float, optional
+        Low-pass cut-off [Hz] (default: 1/20 of the sampling rate, 250 Hz at 5 kHz... but
+        at most 50 Hz, below the flexure mode of the slide).
+    filter_order : int
+        Butterworth order (applied forward and backward, so the effective order doubles).
+    decimate : int, optional
+        Keep every k-th sample after filtering (default: sampling rate / (10·cut-off)).
+    deadband : float, optional
+        Speeds |v| below this [rad/s] are excluded (default 10 % of the largest |v|).
+    coulomb : {"symmetric", "asymmetric"}
+        One Coulomb level plus an offset, or one level per direction (no offset).
+    zoh_align : bool
+        Average consecutive torque samples (u_{k−1} + u_k)/2: a torque held over
+        [t_k, t_{k+1}) acts, at t_k, half from each side (default True).
+    hac_lag : int, optional
+        Newey-West lag in decimated samples (default: four cut-off periods).
+    cond_threshold : float
+        Warn when the condition number of the scaled regressor exceeds this (default 1e3).
+
+    Attributes
+    ----------
+    params_ : dict of str to float
+    stderr_ : dict of str to float
+    residuals_ : ndarray
+        Torque residuals of the samples used [N·m].
+    condition_number_ : float
+    result_ : DriveFitResult
+    """
+
+    def __init__(
+        self,
+        *,
+        cutoff_hz: float | None = None,
+        filter_order: int = 4,
+        decimate: int | None = None,
+        deadband: float | None = None,
+        coulomb: str = "symmetric",
+        zoh_align: bool = True,
+        hac_lag: int | None = None,
+        cond_threshold: float = 1e3,
+    ) -> None:
+        self.cutoff_hz = cutoff_hz
+        self.filter_order = filter_order
+        self.decimate = decimate
+        self.deadband = deadband
+        self.coulomb = coulomb
+        self.zoh_align = zoh_align
+        self.hac_lag = hac_lag
+        self.cond_threshold = cond_threshold
+
+    def _check_options(self) -> None:
+        if self.coulomb not in ("symmetric", "asymmetric"):
+            raise ValueError(
+                f"coulomb must be 'symmetric' or 'asymmetric', got {self.coulomb!r}"
+            )
+        for name in ("cutoff_hz", "deadband", "cond_threshold"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not ok or v < 0 or (v == 0 and name != "deadband"):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        for name in ("filter_order", "decimate", "hac_lag"):
+            v = getattr(self, name)
+            if v is None and name != "filter_order":
+                continue
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+
+    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> DriveFit:
+        """Fit to ``data`` with signals ``time`` [s], ``position`` [rad], ``force`` [N·m].
+
+        Returns
+        -------
+        self
+        """
+        self._check_options()
+        md = as_measured(data, ("time", "position", "force"))
+        md.check_time("time", min_samples=50)
+        t = md["time"]
+        dt = np.diff(t)
+        T = float(np.median(dt))
+        jitter = np.flatnonzero(np.abs(dt - T) > 1e-3 * T)
+        if jitter.size:
+            i = int(jitter[0]) + 1
+            raise DataError(
+                f"{md.where('time')}: sampling is not uniform at {md.row(i)} "
+                f"(step {dt[i - 1]:.6g} s, median {T:.6g} s); the drive fit filters and "
+                "differentiates and needs a constant sample time"
+            )
+        fs = 1.0 / T
+        cutoff = self.cutoff_hz if self.cutoff_hz is not None else min(fs / 20.0, 50.0)
+        if cutoff >= 0.5 * fs:
+            raise ValueError(
+                f"cutoff_hz={cutoff:g} must be below the Nyquist frequency {0.5 * fs:g} Hz"
+            )
+        theta = md["position"]
+        u = np.array(md["force"], dtype=float)
+        if self.zoh_align:
+            u = np.concatenate([[u[0]], 0.5 * (u[1:] + u[:-1])])
+        n_edge = int(math.ceil(2.0 * fs / cutoff))
+        if t.size < 4 * n_edge + 20:
+            raise DataError(
+                f"{md.source}: {t.size} samples are too few for a {cutoff:g} Hz filter at "
+                f"{fs:g} Hz (need > {4 * n_edge + 20}); record longer"
+            )
+        sos = butter(self.filter_order, cutoff, fs=fs, output="sos")
+        thf = sosfiltfilt(sos, theta)
+        uf = sosfiltfilt(sos, u)
+        v = np.gradient(thf, T)
+        a = np.gradient(v, T)
+        vmax = float(np.max(np.abs(v[n_edge:-n_edge])))
+        if vmax == 0:
+            raise DataError(f"{md.where('position')}: the drive never moves")
+        db = self.deadband if self.deadband is not None else 0.1 * vmax
+        # Coulomb regressors at the full rate, passed through the same filter as the torque:
+        # the filter smears each torque step at a reversal over its impulse response, so the
+        # regressor must be smeared identically
+        if self.coulomb == "symmetric":
+            coul = [sosfiltfilt(sos, np.sign(v)), np.ones(v.size)]
+            names = ["inertia", "viscous", "coulomb", "offset"]
+        else:
+            coul = [sosfiltfilt(sos, (v > 0).astype(float)),
+                    sosfiltfilt(sos, -(v < 0).astype(float))]
+            names = ["inertia", "viscous", "coulomb", "coulomb_neg"]
+        # exclude the dead-band, widened by one filter period each way (the friction there is
+        # presliding / bristle transient, not Coulomb, and the filter spreads it)
+        near = (np.abs(v) <= db).astype(float)
+        n_smear = int(math.ceil(fs / cutoff))
+        near = np.convolve(near, np.ones(2 * n_smear + 1), mode="same") > 0
+        k = self.decimate or max(1, int(fs // (10.0 * cutoff)))
+        idx = np.arange(n_edge, t.size - n_edge, k)
+        idx = idx[~near[idx]]
+        vk = v[idx]
+        npos, nneg = int(np.sum(vk > 0)), int(np.sum(vk < 0))
+        if npos < 10 or nneg < 10:
+            raise DataError(
+                f"{md.where('position')}: only {npos} samples with v > {db:.3g} and {nneg} "
+                f"with v < -{db:.3g} rad/s away from reversals; the drive must move both ways"
+            )
+        cols = [a[idx], vk, coul[0][idx], coul[1][idx]]
+        y = uf[idx]
+        td = t[idx]
+        X = np.column_stack(cols)
+        scale = np.linalg.norm(X, axis=0)
+        scale[scale == 0] = 1.0
+        Xs = X / scale
+        cond = float(np.linalg.cond(Xs))
+        if not math.isfinite(cond) or cond > self.cond_threshold:
+            warn(
+                f"drive fit: the regressor is ill-conditioned (condition number {cond:.3g} > "
+                f"{self.cond_threshold:g}); excite more acceleration/velocity variety"
+            )
+        theta_s, *_ = np.linalg.lstsq(Xs, y, rcond=None)
+        coef = theta_s / scale
+        pred = X @ coef
+        resid = y - pred
+        lag = self.hac_lag or max(1, int(round(4.0 * fs / k / cutoff)))
+        try:
+            cov = _newey_west(X, resid, lag)
+            se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        except np.linalg.LinAlgError:
+            se = np.full(len(names), math.inf)
+        params = {nm: float(c) for nm, c in zip(names, coef, strict=True)}
+        stderr = {nm: float(s) for nm, s in zip(names, se, strict=True)}
+        if self.coulomb == "asymmetric":
+            params["offset"] = 0.0
+        metrics = fit_metrics(y, resid)
+        self.params_ = params
+        self.stderr_ = stderr
+        self.residuals_ = resid
+        self.condition_number_ = cond
+        self.result_ = DriveFitResult(
+            params=params,
+            stderr=stderr,
+            condition_number=cond,
+            time=td,
+            force=y,
+            predicted=pred,
+            residuals=resid,
+            velocity=vk,
+            acceleration=a[idx],
+            rmse=metrics["rmse"],
+            r2=metrics["r2"],
+            n=int(metrics["n"]),
+            n_total=int(t.size),
+            cutoff_hz=float(cutoff),
+            deadband=float(db),
+        )
+        return self

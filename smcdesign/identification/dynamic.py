@@ -1,0 +1,697 @@
+"""Output-error fit of the dynamic LuGre parameters (σ0, σ1, optionally more) to presliding data.
+
+The model is the reduced-order drive ``J θ̈ = u − F(θ̇, z)`` with the LuGre state of
+:func:`smcdesign.friction.lugre_rhs` (the single model definition), the static map fixed
+from a static fit and the inertia J given. The input torque is held over each sample (ZOH)
+and the model is discretised by substepped RK4, like :class:`smcdesign.simulate.Simulator`.
+
+The fit minimises the squared position error ``Σ (θ_meas,k − θ_model,k)²`` by direct
+multiple shooting: the samples are cut into intervals of ``shooting_interval`` samples,
+the (scaled) states at the interval starts are decision variables tied by continuity
+constraints, and the free parameters are optimised as ``log(p / p_guess)``. IPOPT
+(``casadi.nlpsol``) solves the NLP with exact second derivatives. Guesses are physical:
+
+* σ0 from the static stiffness at torque plateaus: each step between two plateaus at rest
+  follows the LuGre bristle curve ``(g ∓ F) = (g ∓ F_r) exp(∓σ0 Δθ / g)`` so
+  ``σ0 = g ln((g − F_r)/(g − F)) / Δθ`` (loading in +θ, mirrored for −θ), g = Fs of that
+  side; that reduces to Δu/Δθ for small steps. The median over the steps is used.
+* σ1 from the damping of the largest step response: a second-order step response is fitted
+  to it, giving ωn and ζ, and ``σ1 = 2 ζ ωn J − σ2``.
+
+Standard errors use the Gauss-Newton approximation ``s² (JᵀJ)⁻¹`` of the output-error
+Hessian, J the sensitivity of the simulated positions to the free parameters and the
+initial state; when standard errors of the static parameters are supplied, their effect is
+propagated (``S Σ_static Sᵀ`` with ``S = −(JᵀJ)⁻¹ Jᵀ J_static``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from smcdesign.errors import DataError
+from smcdesign.friction import PARAM_VECTOR_ORDER, LuGreParams, lugre_rhs
+from smcdesign.identification._common import (
+    VERSION,
+    covariance_from_jacobian,
+    fit_metrics,
+    new_figure,
+    save_or_return,
+    warn,
+    write_json,
+)
+from smcdesign.identification.data import MeasuredData, as_measured
+from smcdesign.identification.static import StaticFrictionParams
+
+__all__ = ["DynamicFrictionFit", "DynamicFrictionResult", "initial_guess"]
+
+FloatArray = NDArray[np.float64]
+
+#: Parameters that may be freed (LuGre field names).
+FREEABLE = PARAM_VECTOR_ORDER
+
+
+def _static_vector(static: StaticFrictionParams, sigma0: float, sigma1: float) -> FloatArray:
+    return static.to_lugre(sigma0, sigma1).as_vector()
+
+
+# ---------------------------------------------------------------------------------------
+# physically derived initial guesses
+# ---------------------------------------------------------------------------------------
+def _plateaus(u: FloatArray, min_len: int) -> list[tuple[int, int]]:
+    """Index ranges [a, b) where the input is constant for at least ``min_len`` samples."""
+    scale = float(np.max(np.abs(u))) or 1.0
+    change = np.flatnonzero(np.abs(np.diff(u)) > 1e-9 * scale) + 1
+    edges = np.concatenate([[0], change, [u.size]])
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)
+            if b - a >= min_len]
+
+
+def _sigma0_from_plateaus(
+    u: FloatArray, theta: FloatArray, static: StaticFrictionParams, min_len: int
+) -> tuple[float | None, list[tuple[int, int]]]:
+    plats = _plateaus(u, min_len)
+    est = []
+    for (a0, b0), (a1, b1) in zip(plats[:-1], plats[1:], strict=True):
+        if a1 != b0 and a1 - b0 > min_len:  # not adjacent: something in between (a ramp)
+            continue
+        f_r, f = float(u[a0]), float(u[a1])
+        th_r = float(np.mean(theta[b0 - max(2, (b0 - a0) // 3):b0]))
+        th = float(np.mean(theta[b1 - max(2, (b1 - a1) // 3):b1]))
+        dth = th - th_r
+        if f == f_r or dth == 0 or np.sign(dth) != np.sign(f - f_r):
+            continue
+        if f > f_r:
+            g = static.fs
+            num, den = g - f_r, g - f
+        else:
+            g = static.side(True)[1]
+            num, den = g + f_r, g + f
+        if num > 0 and den > 0 and abs(f) < g and abs(f_r) < g:
+            est.append(g * math.log(num / den) / abs(dth))
+        else:
+            est.append(abs(f - f_r) / abs(dth))
+    return (float(np.median(est)) if est else None), plats
+
+
+def _second_order_fit(
+    t: FloatArray, theta: FloatArray, k0: int, k1: int
+) -> tuple[float, float] | None:
+    """(ωn, ζ) of a 2nd-order step response fitted to θ over samples [k0, k1)."""
+    tt = t[k0:k1] - t[k0]
+    y = theta[k0:k1]
+    y0 = float(np.mean(theta[max(0, k0 - 5):k0 + 1]))
+    yf = float(np.mean(y[-max(3, y.size // 4):]))
+    if yf == y0 or tt.size < 10:
+        return None
+
+    def model(q: FloatArray) -> FloatArray:
+        wn, zeta, dy, off = math.exp(q[0]), q[1], q[2], q[3]
+        if zeta < 1:
+            wd = wn * math.sqrt(1 - zeta**2)
+            resp = 1 - np.exp(-zeta * wn * tt) * (
+                np.cos(wd * tt) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * tt)
+            )
+        else:
+            s1 = -wn * (zeta - math.sqrt(zeta**2 - 1))
+            s2 = -wn * (zeta + math.sqrt(zeta**2 - 1))
+            if abs(s1 - s2) < 1e-12 * wn:
+                resp = 1 - (1 - s1 * tt) * np.exp(s1 * tt)
+            else:
+                resp = 1 + (s2 * np.exp(s1 * tt) - s1 * np.exp(s2 * tt)) / (s1 - s2)
+        return np.asarray(off + dy * resp, dtype=float)
+
+    # time to 63 % of the final value as the first ωn guess
+    frac = (y - y0) / (yf - y0)
+    k63 = int(np.argmax(frac > 0.63)) or 1
+    wn0 = 1.5 / max(tt[k63], tt[1])
+    best = None
+    for z0 in (0.2, 0.5, 0.9):
+        try:
+            sol = least_squares(
+                lambda q: model(q) - y,
+                np.array([math.log(wn0), z0, yf - y0, y0]),
+                bounds=([-np.inf, 0.01, -np.inf, -np.inf], [np.inf, 5.0, np.inf, np.inf]),
+            )
+        except ValueError:  # pragma: no cover - degenerate data
+            continue
+        if best is None or sol.cost < best.cost:
+            best = sol
+    if best is None or not best.success:
+        return None
+    return math.exp(best.x[0]), float(best.x[1])
+
+
+def initial_guess(
+    data: MeasuredData | Mapping[str, ArrayLike],
+    static: StaticFrictionParams,
+    inertia: float,
+    *,
+    min_plateau: int = 20,
+) -> dict[str, float]:
+    """Physically derived σ0 [N·m/rad] and σ1 [N·m·s/rad] guesses from presliding data.
+
+    See the module docstring. Falls back to ``range(u)/range(θ)`` for σ0 when the input has
+    no plateaus, and to a damping ratio of 0.5 for σ1 when no step response can be fitted.
+    """
+    md = as_measured(data, ("time", "input", "position"))
+    t, u, th = md["time"], md["input"], md["position"]
+    s0, plats = _sigma0_from_plateaus(u, th, static, min_plateau)
+    if s0 is None or not math.isfinite(s0) or s0 <= 0:
+        rng_th = float(np.ptp(th))
+        s0 = float(np.ptp(u)) / rng_th if rng_th > 0 else 1.0
+        s0 = max(s0, 1e-12)
+    s1 = None
+    # largest step between adjacent plateaus
+    steps = [(abs(float(u[a1] - u[b0 - 1])), a1, b1)
+             for (_a0, b0), (a1, b1) in zip(plats[:-1], plats[1:], strict=True) if a1 == b0]
+    if steps:
+        _, k0, k1 = max(steps)
+        fitted = _second_order_fit(t, th, k0, k1)
+        if fitted is not None:
+            wn, zeta = fitted
+            s1 = 2 * zeta * wn * inertia - static.sigma2
+    if s1 is None or not math.isfinite(s1) or s1 <= 0:
+        s1 = 2 * 0.5 * math.sqrt(s0 * inertia)
+    return {"sigma0": float(s0), "sigma1": float(s1)}
+
+
+# ---------------------------------------------------------------------------------------
+# result
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DynamicFrictionResult:
+    """Result of a dynamic friction fit (maps to the ``dynamic-friction-fit`` JSON).
+
+    Attributes
+    ----------
+    params : LuGreParams
+        Complete LuGre set (static part as given unless freed).
+    stderr : dict of str to float
+        Standard errors of the free parameters (including propagated static uncertainty).
+    stderr_conditional : dict of str to float
+        Standard errors conditional on the fixed parameters being exact.
+    free : tuple of str
+        Names of the estimated parameters.
+    inertia : float
+        The given inertia [kg·m²].
+    time, input, position, predicted : ndarray
+        Data [s], [N·m], measured and simulated position [rad].
+    residuals : ndarray
+        ``position − predicted`` [rad].
+    rmse, r2 : float
+        Position RMSE [rad] and R².
+    n : int
+        Number of samples.
+    initial_guess : dict
+        Starting values of the free parameters.
+    iterations : int
+        IPOPT iterations.
+    solve_time : float
+        Wall time of the NLP solve [s].
+    """
+
+    params: LuGreParams
+    stderr: Mapping[str, float]
+    stderr_conditional: Mapping[str, float]
+    free: tuple[str, ...]
+    inertia: float
+    time: FloatArray
+    input: FloatArray
+    position: FloatArray
+    predicted: FloatArray
+    residuals: FloatArray
+    rmse: float
+    r2: float
+    n: int
+    initial_guess: Mapping[str, float]
+    iterations: int
+    solve_time: float
+    units: Mapping[str, str] = dataclasses.field(
+        default_factory=lambda: {"time": "s", "position": "rad", "velocity": "rad/s",
+                                 "force": "N·m"}
+    )
+
+    KIND = "dynamic-friction-fit"
+
+    def interval(self, name: str, k: float = 3.0) -> tuple[float, float]:
+        """``value ± k·stderr`` of a free parameter."""
+        val = getattr(self.params, name)
+        return (val - k * self.stderr[name], val + k * self.stderr[name])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit JSON structure."""
+        p = self.params
+        out: dict[str, Any] = {
+            "kind": self.KIND,
+            "smcdesign": VERSION,
+            "units": dict(self.units),
+            "params": {
+                "fc": p.fc, "fs": p.fs, "vs": p.vs, "sigma2": p.sigma2, "delta": p.delta,
+                "sigma0": p.sigma0, "sigma1": p.sigma1,
+            },
+        }
+        if p.asymmetric:
+            out["params_negative"] = {
+                "fc": p.fc_negative, "fs": p.fs_negative, "vs": p.vs_negative,
+                "sigma2": p.sigma2_negative,
+            }
+        out["stderr"] = {k: float(v) for k, v in self.stderr.items()}
+        out["fit"] = {
+            "rmse": self.rmse, "r2": self.r2, "n": self.n, "free": list(self.free),
+            "inertia": self.inertia, "iterations": self.iterations,
+            "initial_guess": dict(self.initial_guess),
+        }
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON (atomic)."""
+        return write_json(path, self.to_dict())
+
+    def plot(self, path: str | Path | None = None) -> Any:
+        """Measured and simulated position, input torque and residuals against time."""
+        fig, (ax, axu, axr) = new_figure(3, sharex=True)
+        ax.plot(self.time, self.position, ".", ms=2, label="measured")
+        ax.plot(self.time, self.predicted, "-", lw=1, label="model")
+        ax.set_ylabel("position [rad]")
+        ax.legend()
+        axu.step(self.time, self.input, where="post")
+        axu.set_ylabel("torque [N·m]")
+        axr.plot(self.time, self.residuals, ".", ms=2)
+        axr.set_ylabel("residual [rad]")
+        axr.set_xlabel("time [s]")
+        ax.set_title(
+            f"dynamic fit: σ0={self.params.sigma0:.4g}, σ1={self.params.sigma1:.4g}, "
+            f"RMSE {self.rmse:.3g} rad"
+        )
+        for a in (ax, axu, axr):
+            a.grid(True, alpha=0.3)
+        return save_or_return(fig, path)
+
+
+# ---------------------------------------------------------------------------------------
+# estimator
+# ---------------------------------------------------------------------------------------
+def _rk4(f: ca.Function, x: Any, u: Any, h: Any, p: Any, n: int) -> Any:
+    hs = h / n
+    for _ in range(n):
+        k1 = f(x, u, p)
+        k2 = f(x + 0.5 * hs * k1, u, p)
+        k3 = f(x + 0.5 * hs * k2, u, p)
+        k4 = f(x + hs * k3, u, p)
+        x = x + (hs / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+class DynamicFrictionFit:
+    """Output-error estimator of σ0, σ1 (optionally more LuGre parameters).
+
+    Parameters
+    ----------
+    static : StaticFrictionParams
+        Static map (from :class:`StaticFrictionFit`), held fixed unless freed.
+    inertia : float
+        Drive inertia J [kg·m²] (screw coordinates), > 0.
+    free : sequence of str
+        LuGre parameters to estimate (names of :data:`smcdesign.friction.PARAM_VECTOR_ORDER`),
+        default ``("sigma0", "sigma1")``. Negative-side names require an asymmetric map.
+    initial : mapping of str to float, optional
+        Starting values overriding the physically derived guesses (not modified).
+    static_stderr : mapping of str to float, optional
+        Standard errors of the static parameters (keys as in the static fit JSON) to
+        propagate into the reported standard errors.
+    shooting_interval : int
+        Samples per multiple-shooting interval (default 10).
+    substeps : int, optional
+        RK4 substeps per sample (default: from the guesses so that h·ρ <= 0.3 with a
+        margin, at least 2).
+    estimate_initial_state : bool
+        Estimate θ(0), θ̇(0), z(0) (default) or fix them to (θ_meas[0], 0, 0).
+    max_iter : int
+        IPOPT iteration limit.
+    tol : float
+        IPOPT tolerance.
+    hessian : {"gauss-newton", "exact"}
+        Hessian of the Lagrangian given to IPOPT: the generalised Gauss-Newton matrix
+        Jᵣᵀ Jᵣ of the position residuals (default; cheap and positive semi-definite) or the
+        exact second derivatives.
+    verbose : bool
+        Print IPOPT's iteration log (progress on long fits).
+
+    Attributes
+    ----------
+    params_ : LuGreParams
+    stderr_ : dict of str to float
+    residuals_ : ndarray
+        Position residuals [rad].
+    initial_guess_ : dict of str to float
+    result_ : DynamicFrictionResult
+    """
+
+    def __init__(
+        self,
+        static: StaticFrictionParams,
+        inertia: float,
+        *,
+        free: Sequence[str] = ("sigma0", "sigma1"),
+        initial: Mapping[str, float] | None = None,
+        static_stderr: Mapping[str, float] | None = None,
+        shooting_interval: int = 10,
+        substeps: int | None = None,
+        estimate_initial_state: bool = True,
+        max_iter: int = 200,
+        tol: float = 1e-9,
+        hessian: str = "gauss-newton",
+        verbose: bool = False,
+    ) -> None:
+        self.static = static
+        self.inertia = inertia
+        self.free = free
+        self.initial = initial
+        self.static_stderr = static_stderr
+        self.shooting_interval = shooting_interval
+        self.substeps = substeps
+        self.estimate_initial_state = estimate_initial_state
+        self.max_iter = max_iter
+        self.tol = tol
+        self.hessian = hessian
+        self.verbose = verbose
+
+    # ---------------------------------------------------------------------------------
+    def _check_options(self) -> tuple[str, ...]:
+        if not isinstance(self.static, StaticFrictionParams):
+            raise TypeError(
+                f"static must be a StaticFrictionParams, got {type(self.static).__name__}"
+            )
+        j = self.inertia
+        if not isinstance(j, (int, float)) or isinstance(j, bool) or not math.isfinite(j) or j <= 0:
+            raise ValueError(f"inertia must be a finite number > 0 [kg·m²], got {j!r}")
+        free = tuple(self.free)
+        if not free:
+            raise ValueError("free must name at least one parameter")
+        bad = [f for f in free if f not in FREEABLE]
+        if bad:
+            raise ValueError(
+                f"unknown parameter(s) in free: {', '.join(bad)}; choose from "
+                f"{', '.join(FREEABLE)}"
+            )
+        if len(set(free)) != len(free):
+            raise ValueError(f"free lists a parameter twice: {free}")
+        if any(f.endswith("_neg") for f in free) and not self.static.asymmetric:
+            raise ValueError("negative-side parameters can only be freed for an asymmetric map")
+        for name in ("shooting_interval", "max_iter"):
+            val = getattr(self, name)
+            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {val!r}")
+        if self.substeps is not None and (
+            not isinstance(self.substeps, int) or isinstance(self.substeps, bool)
+            or self.substeps < 1
+        ):
+            raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if self.hessian not in ("gauss-newton", "exact"):
+            raise ValueError(
+                f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}"
+            )
+        if not (isinstance(self.tol, (int, float)) and self.tol > 0):
+            raise ValueError(f"tol must be > 0, got {self.tol!r}")
+        if self.initial is not None:
+            unknown = sorted(set(self.initial) - set(FREEABLE))
+            if unknown:
+                raise ValueError(f"unknown parameter(s) in initial: {', '.join(unknown)}")
+        return free
+
+    def _validate(self, md: MeasuredData) -> None:
+        md.check_time("time", min_samples=20)
+        if np.ptp(md["input"]) == 0:
+            raise DataError(f"{md.where('input')}: the input torque is constant: no excitation")
+        if np.ptp(md["position"]) == 0:
+            raise DataError(f"{md.where('position')}: the position never changes")
+
+    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> DynamicFrictionFit:
+        """Fit to ``data`` with signals ``time`` [s], ``input`` [N·m], ``position`` [rad].
+
+        Returns
+        -------
+        self
+        """
+        free = self._check_options()
+        md = as_measured(data, ("time", "input", "position"))
+        self._validate(md)
+        t = np.asarray(md["time"], float)
+        u = np.asarray(md["input"], float)
+        th = np.asarray(md["position"], float)
+        n = t.size
+        J = float(self.inertia)
+        static = self.static
+
+        guess = initial_guess(md, static, J)
+        base = {**dict(zip(PARAM_VECTOR_ORDER, _static_vector(static, guess["sigma0"],
+                                                              guess["sigma1"]), strict=True))}
+        for k, v in (self.initial or {}).items():
+            base[k] = float(v)
+        start = {k: base[k] for k in free}
+        if any(not (math.isfinite(v) and v > 0) for v in start.values()):
+            raise ValueError(f"initial values of free parameters must be > 0, got {start}")
+        p_base = np.array([base[k] for k in PARAM_VECTOR_ORDER])
+        # tie negative-side entries of a symmetric map to the positive ones
+        tied = not static.asymmetric
+
+        dt = np.diff(t)
+        h = np.concatenate([dt, [float(np.median(dt))]])
+        substeps = self.substeps or self._default_substeps(p_base, J, float(np.max(h)))
+
+        # --- symbolic model -----------------------------------------------------------
+        x = ca.SX.sym("x", 3)
+        us = ca.SX.sym("u")
+        ps = ca.SX.sym("p", 11)
+        # a fixed δ enters as a number: CasADi's derivative of |v|**δ with respect to a
+        # symbolic δ is log(0)·0 = NaN at rest, and δ = 2 then uses the smooth form (v/vs)²
+        i_delta = PARAM_VECTOR_ORDER.index("delta")
+        plist: list[Any] = [ps[i] for i in range(11)]
+        if "delta" not in free:
+            plist[i_delta] = float(base["delta"])
+        dz, fr = lugre_rhs(x[2], x[1], plist)
+        f = ca.Function("f", [x, us, ps], [ca.vertcat(x[1], (us - fr) / J, dz)])
+        hs = ca.SX.sym("h")
+        step = ca.Function("step", [x, us, hs, ps], [_rk4(f, x, us, hs, ps, substeps)])
+
+        # scaling: presliding range and its natural frequency
+        s0g, fsg = float(p_base[0]), max(static.fs, static.side(True)[1])
+        th_sc = fsg / s0g
+        w_sc = th_sc * math.sqrt(s0g / J)
+        xsc = np.array([th_sc, w_sc, th_sc])
+        y_sc = max(float(np.std(np.diff(th))), 1e-3 * float(np.ptp(th)), 1e-300)
+
+        M = self.shooting_interval
+        K = int(math.ceil(n / M))
+        pad = K * M - n
+        up = np.concatenate([u, np.full(pad, u[-1])]).reshape(K, M).T
+        hp = np.concatenate([h, np.zeros(pad)]).reshape(K, M).T
+        yp = np.concatenate([th, np.zeros(pad)]).reshape(K, M).T
+        wp = np.concatenate([np.ones(n), np.zeros(pad)]).reshape(K, M).T
+
+        # interval function on scaled states
+        xs0 = ca.SX.sym("xs0", 3)
+        Ui = ca.SX.sym("U", M)
+        Hi = ca.SX.sym("H", M)
+        xk = xs0 * xsc
+        outs = []
+        for i in range(M):
+            outs.append(xk[0])
+            xk = step(xk, Ui[i], Hi[i], ps)
+        interval = ca.Function(
+            "interval", [xs0, Ui, Hi, ps], [ca.vertcat(*outs), xk / xsc]
+        )
+        imap = interval.map(K, "serial")
+
+        nf = len(free)
+        xi = ca.MX.sym("xi", nf)
+        Xs = ca.MX.sym("X", 3, K)
+        pvec = []
+        idx = {k: i for i, k in enumerate(free)}
+        for name in PARAM_VECTOR_ORDER:
+            src = name
+            if tied and name.endswith("_neg") and name[:-4] in idx:
+                src = name[:-4]
+            if src in idx:
+                pvec.append(start[src] * ca.exp(xi[idx[src]]))
+            else:
+                pvec.append(ca.MX(float(base[name])))
+        p_mx = ca.vertcat(*pvec)
+        Theta, Xend = imap(Xs, ca.DM(up), ca.DM(hp), ca.repmat(p_mx, 1, K))
+        rvec = ca.vec(ca.DM(np.sqrt(wp / n)) * (Theta - ca.DM(yp)) / y_sc)
+        obj = 0.5 * ca.sumsqr(rvec)
+        g = ca.vec(Xend[:, : K - 1] - Xs[:, 1:])
+        wvar = ca.veccat(xi, Xs)
+
+        # initial nodes from the data: θ measured, ω by differences, z ≈ u / σ0 (clipped)
+        th_s = np.convolve(th, np.ones(5) / 5, mode="same")
+        om = np.gradient(th_s, t)
+        zmax = 0.95 * min(static.fs, static.side(True)[1]) / s0g
+        z0 = np.clip(u / s0g, -zmax, zmax)
+        nodes = np.arange(K) * M
+        X0 = np.vstack([th[nodes], om[nodes], z0[nodes]]) / xsc[:, None]
+        lbx = -np.inf * np.ones(nf + 3 * K)
+        ubx = np.inf * np.ones(nf + 3 * K)
+        lbx[:nf] = -8.0
+        ubx[:nf] = 8.0
+        if not self.estimate_initial_state:
+            fixed0 = np.array([th[0], 0.0, 0.0]) / xsc
+            lbx[nf:nf + 3] = fixed0
+            ubx[nf:nf + 3] = fixed0
+            X0[:, 0] = fixed0
+        w0 = np.concatenate([np.zeros(nf), X0.T.ravel()])
+        opts: dict[str, Any] = {
+            "ipopt.print_level": 5 if self.verbose else 0,
+            "print_time": bool(self.verbose),
+            "ipopt.max_iter": self.max_iter,
+            "ipopt.tol": float(self.tol),
+            # the problem is non-smooth at rest (|v|, sign v): stop once the objective is
+            # flat and the trajectory continuous instead of chasing the dual infeasibility
+            "ipopt.acceptable_tol": 1e-2,
+            "ipopt.acceptable_obj_change_tol": 1e-11,
+            "ipopt.acceptable_constr_viol_tol": 1e-9,
+            "ipopt.acceptable_iter": 3,
+            "ipopt.sb": "yes",
+        }
+        if self.hessian == "gauss-newton":
+            # generalised Gauss-Newton: Jᵣᵀ Jᵣ, no second derivatives of the RK4 model
+            lam_f = ca.MX.sym("lam_f")
+            lam_g = ca.MX.sym("lam_g", g.size1())
+            jr = ca.jacobian(rvec, wvar)
+            opts["hess_lag"] = ca.Function(
+                "gn_hess_lag",
+                [wvar, ca.MX.sym("p", 0), lam_f, lam_g],
+                [ca.triu(lam_f * ca.mtimes(jr.T, jr))],
+                ["x", "p", "lam_f", "lam_g"],
+                ["hess_gamma_x_x"],
+            )
+        solver = ca.nlpsol("dynfit", "ipopt", {"x": wvar, "f": obj, "g": g}, opts)
+        t0 = time.perf_counter()
+        sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        solve_time = time.perf_counter() - t0
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        wopt = np.asarray(sol["x"]).ravel()
+        gviol = float(np.max(np.abs(np.asarray(sol["g"])))) if K > 1 else 0.0
+        # |v| and sign(v) make the problem non-smooth at rest: a search direction that
+        # becomes too small at a feasible point is the converged solution
+        converged = bool(stats.get("success", False)) or (
+            status in ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+            and gviol < 1e-6
+        )
+        if not converged:
+            if status != "Maximum_Iterations_Exceeded" or gviol > 1e-6:
+                raise FloatingPointError(f"dynamic fit: IPOPT failed ({status})")
+            warn(f"dynamic fit: IPOPT stopped at the iteration limit ({self.max_iter})")
+        xi_opt = wopt[:nf]
+        if np.any(np.abs(xi_opt) > 7.9):
+            warn("dynamic fit: a parameter hit its search bound (1/3000 … 3000 × guess)")
+        est = {k: start[k] * math.exp(xi_opt[i]) for i, k in enumerate(free)}
+        pfull = dict(base)
+        pfull.update(est)
+        if tied:
+            for k in ("fc", "fs", "vs", "sigma2"):
+                pfull[f"{k}_neg"] = pfull[k]
+        x0_opt = wopt[nf:nf + 3] * xsc
+
+        # --- single-shooting prediction and sensitivities ------------------------------
+        pnum = np.array([pfull[k] for k in PARAM_VECTOR_ORDER])
+        x0s = ca.MX.sym("x0", 3)
+        pp = ca.MX.sym("pp", 11)
+        sim = step.mapaccum("sim", n - 1)
+        Xtraj = sim(x0s, ca.DM(u[None, :-1]), ca.DM(h[None, :-1]), ca.repmat(pp, 1, n - 1))
+        theta_pred = ca.horzcat(x0s[0], Xtraj[0, :]).T
+        jac_fn = ca.Function(
+            "oe_sensitivity", [x0s, pp], [theta_pred, ca.jacobian(theta_pred, ca.vertcat(x0s, pp))]
+        )
+        pred, jac = jac_fn(x0_opt, pnum)
+        pred = np.asarray(pred).ravel()
+        jac = np.asarray(jac)
+        resid = th - pred
+
+        def col(name: str) -> FloatArray:
+            j = jac[:, 3 + PARAM_VECTOR_ORDER.index(name)]
+            if tied and name in ("fc", "fs", "vs", "sigma2"):
+                j = j + jac[:, 3 + PARAM_VECTOR_ORDER.index(name + "_neg")]
+            return np.asarray(j)
+
+        cols = [col(k) for k in free]
+        if self.estimate_initial_state:
+            cols = [jac[:, 0], jac[:, 1], jac[:, 2], *cols]
+        Jf = np.column_stack(cols)
+        cov = covariance_from_jacobian(Jf, resid)
+        off = 3 if self.estimate_initial_state else 0
+        se_cond = {k: float(math.sqrt(cov[off + i, off + i])) for i, k in enumerate(free)}
+        se = dict(se_cond)
+        sstd = self._static_stderr_vector(free)
+        if sstd:
+            names = list(sstd)
+            Js = np.column_stack([col(k) for k in names])
+            try:
+                S = -np.linalg.solve(Jf.T @ Jf, Jf.T @ Js)
+                cov_tot = cov + S @ np.diag([sstd[k] ** 2 for k in names]) @ S.T
+                se = {k: float(math.sqrt(cov_tot[off + i, off + i])) for i, k in enumerate(free)}
+            except np.linalg.LinAlgError:
+                pass
+        params = LuGreParams(**{
+            k: float(pfull[k]) for k in PARAM_VECTOR_ORDER
+            if not (tied and k.endswith("_neg"))
+        })
+        metrics = fit_metrics(th, resid)
+        self.params_ = params
+        self.stderr_ = se
+        self.residuals_ = resid
+        self.initial_guess_ = dict(start)
+        self.result_ = DynamicFrictionResult(
+            params=params,
+            stderr=se,
+            stderr_conditional=se_cond,
+            free=free,
+            inertia=J,
+            time=t.copy(),
+            input=u.copy(),
+            position=th.copy(),
+            predicted=pred,
+            residuals=resid,
+            rmse=metrics["rmse"],
+            r2=metrics["r2"],
+            n=n,
+            initial_guess=dict(start),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time=solve_time,
+        )
+        return self
+
+    def _static_stderr_vector(self, free: tuple[str, ...]) -> dict[str, float]:
+        if not self.static_stderr:
+            return {}
+        out = {}
+        allowed = ("fc", "fs", "vs", "sigma2", "delta")
+        for k, v in self.static_stderr.items():
+            if k in free or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                continue
+            base = k[:-4] if k.endswith("_neg") else k
+            if base not in allowed:
+                continue
+            if k.endswith("_neg") and not self.static.asymmetric:
+                continue
+            out[k] = float(v)
+        return out
+
+    @staticmethod
+    def _default_substeps(p: FloatArray, J: float, h: float) -> int:
+        """h·ρ <= 0.3 for the presliding mode with σ0 up to 4× the guess, at least 2."""
+        s0, s1, s2 = p[0], p[1], p[2]
+        rho = max(math.sqrt(4 * s0 / J), 4 * (s1 + s2) / J)
+        return max(2, int(math.ceil(h * rho / 0.3)))

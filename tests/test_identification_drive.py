@@ -1,0 +1,87 @@
+"""Drive fit (inertia, viscous, Coulomb, offset) on closed-loop trajectories."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from smcdesign.errors import DataError
+from smcdesign.friction import LuGreParams
+from smcdesign.identification import (
+    DriveFit,
+    IdentificationWarning,
+    Instrument,
+    closed_loop_trajectory,
+)
+from smcdesign.plant import reduced_order_model, two_mass_model
+
+TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
+                   fc_neg=0.021, fs_neg=0.028)
+T = 2e-4
+J = reduced_order_model(friction=TRUE).mech.inertia
+COULOMB = 0.5 * (TRUE.fc + TRUE.fc_negative)  # symmetric level
+OFFSET = 0.5 * (TRUE.fc - TRUE.fc_negative)  # direction bias appears as an offset
+# Issue tolerance: inertia within 2 %. Viscous and Coulomb are the LuGre σ2, Fc; the
+# Stribeck/bristle transients near reversals are excluded by the dead-band, 5 % is ample.
+TOL_J, TOL_B, TOL_FC = 0.02, 0.05, 0.05
+
+
+def _traj(seed: int, plant=None, **kw):
+    plant = plant or reduced_order_model(friction=TRUE)
+    return closed_loop_trajectory(
+        plant, T, Instrument(seed=seed, torque_noise_std=2e-3), duration=2.0, **kw
+    )
+
+
+def test_recovery_and_coverage_over_seeds():
+    inside = 0
+    for seed in range(4):
+        fit = DriveFit().fit(_traj(seed))
+        p, s = fit.params_, fit.stderr_
+        assert abs(p["inertia"] - J) / J < TOL_J
+        assert abs(p["viscous"] - TRUE.sigma2) / TRUE.sigma2 < TOL_B
+        assert abs(p["coulomb"] - COULOMB) / COULOMB < TOL_FC
+        assert p["offset"] == pytest.approx(OFFSET, abs=5e-4)
+        inside += abs(p["inertia"] - J) <= 3 * s["inertia"]
+        assert fit.condition_number_ < 100
+    assert inside >= 3  # "most" of 4 seeded repetitions
+
+
+def test_asymmetric_levels_and_json():
+    fit = DriveFit(coulomb="asymmetric").fit(_traj(7))
+    p = fit.params_
+    assert p["coulomb"] == pytest.approx(TRUE.fc, rel=TOL_FC)
+    assert p["coulomb_neg"] == pytest.approx(TRUE.fc_negative, rel=TOL_FC)
+    d = fit.result_.to_dict()
+    assert d["kind"] == "drive-fit" and {"inertia", "viscous", "coulomb", "offset"} <= set(
+        d["params"])
+    assert d["fit"]["condition_number"] == pytest.approx(fit.condition_number_)
+
+
+def test_two_mass_plant_inertia_within_tolerance():
+    fit = DriveFit().fit(_traj(8, plant=two_mass_model(friction=TRUE)))
+    assert abs(fit.params_["inertia"] - J) / J < TOL_J
+
+
+def test_ill_conditioned_regressor_warns():
+    # a single slow sine: acceleration and Coulomb/viscous terms nearly collinear
+    data = _traj(9, frequencies_hz=(1.0,), amplitudes=(0.3,))
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        DriveFit(cond_threshold=5.0).fit(data)
+    assert any(issubclass(w.category, IdentificationWarning) and "ill-conditioned"
+               in str(w.message) for w in rec)
+
+
+def test_bad_inputs():
+    t = np.arange(1000) * T
+    with pytest.raises(DataError, match="not uniform"):
+        tt = t.copy()
+        tt[500:] += 0.5 * T
+        DriveFit().fit({"time": tt, "position": np.sin(t), "force": np.sin(t)})
+    with pytest.raises(DataError, match="must move both ways"):
+        DriveFit().fit({"time": t, "position": t, "force": np.ones_like(t)})
+    with pytest.raises(ValueError, match="coulomb"):
+        DriveFit(coulomb="both").fit({"time": t, "position": t, "force": t})
