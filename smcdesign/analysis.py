@@ -1012,14 +1012,15 @@ class DiscreteLoop:
     delay : int
         Computation delay [samples].
     plant_d : control.StateSpace
-        ZOH-sampled plant, torque → x2 (balanced states).
+        ZOH-sampled plant, torque → x2 (physical states, SI).
     controller : LinearController
     loop_gain : control.StateSpace
         L(z) broken at the controller output: −C_y(z) z⁻ᵈ K_u P(z).
     closed_loop : control.StateSpace
         Inputs ``r, r_dot, r_ddot, d`` (d: torque disturbance [N·m] at the plant input,
         n: measurement noise [m]), outputs ``y`` (measured = x2) and ``v`` [V]. States
-        ``[plant (balanced), pending commands, controller]``.
+        ``[plant, pending commands, controller]`` in physical units (the same coordinates
+        for every plant, as the robust certificate needs).
     poles : ndarray of complex
         Closed-loop eigenvalues.
     conserved : int
@@ -1099,14 +1100,20 @@ def _delay_line(d: int, T: float) -> Any:
 
 
 def _conserved_mask(A: FloatArray, Bext: FloatArray, tol: float = 1e-9) -> NDArray[np.bool_]:
-    """True for eigenvalues that are *not* unreachable conserved modes at z = 1."""
-    ev, vl = scipy.linalg.eig(A, left=True, right=False)
+    """True for eigenvalues that are *not* unreachable conserved modes at z = 1.
+
+    Computed in diagonally balanced coordinates (the physical ones span many decades).
+    """
+    _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab = A * d[None, :] / d[:, None]
+    Bb = Bext / d[:, None]
+    ev, vl = scipy.linalg.eig(Ab, left=True, right=False)
     active = np.ones(ev.size, bool)
-    scale = np.linalg.norm(Bext, axis=0)
+    scale = np.linalg.norm(Bb, axis=0)
     for i, lam in enumerate(ev):
         if abs(lam - 1.0) < 1e-7:
             wv = vl[:, i] / np.linalg.norm(vl[:, i])
-            reach = np.abs(wv.conj() @ Bext) / np.where(scale > 0, scale, 1.0)
+            reach = np.abs(wv.conj() @ Bb) / np.where(scale > 0, scale, 1.0)
             if np.all(reach < tol):
                 active[i] = False
     return active
@@ -1148,9 +1155,15 @@ def discrete_loop(
         raise ValueError(f"delay must be 0, 1 or 2 samples, got {d!r}")
     T = float(ctrl.T)
     lc = linearize_controller(ctrl)
-    P, _ = balance(presliding_plant(plant))
-    Pd = control.sample_system(P, T, method="zoh")
-    Ad, Bd, Cd = (np.asarray(m, float) for m in (Pd.A, Pd.B, Pd.C))
+    P = presliding_plant(plant)
+    # ZOH of the balanced model (accurate matrix exponential), back in physical states
+    Pb, sc = balance(P)
+    Pdb = control.sample_system(Pb, T, method="zoh")
+    Ad = np.asarray(Pdb.A, float) * sc[:, None] / sc[None, :]
+    Bd = np.asarray(Pdb.B, float) * sc[:, None]
+    Cd = np.asarray(Pdb.C, float) / sc[None, :]
+    Pd = control.ss(Ad, Bd, Cd, np.zeros((1, 1)), dt=T, inputs=["torque"], outputs=["x2"],
+                    states=list(P.state_labels), name=f"{P.name}_zoh")
     ku = plant.mech.k_u
     Ac, Bc, Cc, Dc = (np.asarray(m, float) for m in (lc.sys.A, lc.sys.B, lc.sys.C, lc.sys.D))
     n, nc = Ad.shape[0], Ac.shape[0]

@@ -95,7 +95,8 @@ def _unique(tmp_path: Path, stem: str) -> str:
 
 
 def _map_csv(tmp_path, rows):
-    return _write(tmp_path, _unique(tmp_path, "map"), "v,f\n" + "".join(f"{a},{b}\n" for a, b in rows))
+    body = "".join(f"{a},{b}\n" for a, b in rows)
+    return _write(tmp_path, _unique(tmp_path, "map"), "v,f\n" + body)
 
 
 GOOD_ROWS = [(s * v, s * (0.03 + 0.004 * v)) for s in (1, -1) for v in (0.01, 0.1, 0.5, 1, 2, 4)]

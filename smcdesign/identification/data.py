@@ -389,7 +389,7 @@ def as_measured(
     if isinstance(data, MeasuredData):
         md = data
     elif isinstance(data, Mapping):
-        md = MeasuredData(dict(data))
+        md = MeasuredData({str(k): np.asarray(v, dtype=float) for k, v in data.items()})
     else:
         raise TypeError(
             f"data must be MeasuredData or a mapping of signal name to array, got "

@@ -15,11 +15,11 @@ Coulomb regressor sign(v) (and the constant) is built at the full rate and passe
 same filter, so that it is smeared at reversals exactly like the torque. The filter's edge
 transients are trimmed and the signals decimated. Samples with |v| below the dead-band,
 widened by one filter period each way, are excluded (presliding, Stribeck and the bristle
-transient after reversals are not Coulomb friction). The linear least-squares problem is solved on column-scaled regressors;
-its condition number is reported and warned about when large. Standard errors use a
-Newey-West (Bartlett) covariance, because the residuals of filtered, densely sampled data
-are autocorrelated; this also makes the fit usable on closed-loop data, where the torque is
-correlated with the measurement noise only through the (filtered-out) high frequencies.
+transient after reversals are not Coulomb friction). The linear least-squares problem is
+solved on column-scaled regressors; its condition number is reported and warned about when
+large. Standard errors use a Newey-West (Bartlett) covariance, because the residuals of
+filtered, densely sampled data are autocorrelated. The fit works on closed-loop data: the
+torque is correlated with the measurement noise only at the (filtered-out) high frequencies.
 """
 
 from __future__ import annotations
@@ -102,7 +102,8 @@ class DriveFitResult:
 
     def interval(self, name: str, k: float = 3.0) -> tuple[float, float]:
         """``value ± k·stderr``."""
-        return (self.params[name] - k * self.stderr[name], self.params[name] + k * self.stderr[name])
+        val, s = self.params[name], self.stderr[name]
+        return (val - k * s, val + k * s)
 
     def to_dict(self) -> dict[str, Any]:
         """The fit JSON structure."""
@@ -162,8 +163,8 @@ class DriveFit:
     Parameters
     ----------
     cutoff_hz : float, optional
-        Low-pass cut-off [Hz] (default: 1/20 of the sampling rate, 250 Hz at 5 kHz... but
-        at most 50 Hz, below the flexure mode of the slide).
+        Low-pass cut-off [Hz] (default: the smaller of 1/20 of the sampling rate and 50 Hz,
+        well below the slide's flexure mode).
     filter_order : int
         Butterworth order (applied forward and backward, so the effective order doubles).
     decimate : int, optional

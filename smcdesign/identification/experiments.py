@@ -93,7 +93,8 @@ class Instrument:
         _finite_nonneg("quantization", self.quantization, "m")
         _finite_nonneg("noise_std", self.noise_std, "m")
         _finite_nonneg("torque_noise_std", self.torque_noise_std, "N·m")
-        if self.seed is not None and (not isinstance(self.seed, int) or isinstance(self.seed, bool)):
+        seed = self.seed
+        if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
             raise ValueError(f"seed must be an integer or None, got {self.seed!r}")
 
     def rng(self) -> np.random.Generator:
@@ -204,13 +205,13 @@ def _closed_loop_run(
         "loop", [xs, w], [ca.vertcat(xn, c_new, *f_new), ca.vertcat(u, theta_m)]
     )
     ctrl0 = np.concatenate([ctrl0, np.zeros(nf)])
-    noise = instrument.rng().normal(0.0, instrument.noise_std, n) if instrument.noise_std else (
-        np.zeros(n)
-    )
+    noise: FloatArray = np.zeros(n)
+    if instrument.noise_std:
+        noise = np.asarray(instrument.rng().normal(0.0, instrument.noise_std, n), dtype=float)
     run = fn.mapaccum("loop_run", n)
-    X, Y = run(np.concatenate([x0, ctrl0]), np.vstack([exo, noise[None, :]]))
-    X = np.asarray(X)
-    Y = np.asarray(Y)
+    Xdm, Ydm = run(np.concatenate([x0, ctrl0]), np.vstack([exo, noise[None, :]]))
+    X = np.asarray(Xdm, dtype=float)
+    Y = np.asarray(Ydm, dtype=float)
     states = np.hstack([np.concatenate([x0, ctrl0])[:, None], X])[:nx, :n].T
     if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(states))):
         k = int(np.argmax(~np.all(np.isfinite(states), axis=1)))
@@ -518,10 +519,10 @@ def closed_loop_trajectory(
     )
     return MeasuredData(
         {
-            "time": t,
+            "time": np.asarray(t, dtype=float),
             "position": theta_m,
             "force": _record_torque(u, instrument, 2),
-            "reference": r,
+            "reference": np.asarray(r, dtype=float),
             "true_velocity": states[:, plant.states.index("omega")],
         },
         source="<trajectory>",

@@ -340,7 +340,7 @@ class _SideProblem:
         elif robust:
             self.A = cp.Parameter((a.size, 3))
             self.b = cp.Parameter(a.size)
-            obj = cp.sum(cp.huber(self.A @ self.theta - self.b, huber_m))
+            obj = cp.sum(cp.huber(self.A @ self.theta - self.b, huber_m))  # type: ignore[arg-type]
         else:
             self.A = cp.Parameter((3, 3))
             self.b = cp.Parameter(3)
@@ -579,7 +579,7 @@ class StaticFrictionFit:
         return np.geomspace(lo / 3.0, hi, self.grid_points)
 
     def _fit_core(self, v: FloatArray, f: FloatArray, solver: str) -> tuple[
-        StaticFrictionParams, list[tuple[FloatArray, _SideFit]], float, list[float]
+        StaticFrictionParams, list[tuple[NDArray[np.bool_], _SideFit]], float, list[float]
     ]:
         """Point estimate: params, per-side (mask, fit), shared δ, robust residual scales."""
         if self.asymmetric:
