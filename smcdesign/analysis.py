@@ -83,7 +83,7 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 #: λ·t at which (1 + λt) e^{−λt} = 0.02: 2 % settling of a critically damped double pole.
-SETTLING_2PCT = 5.833608206796
+SETTLING_2PCT = 5.833921701917391
 
 #: Velocity [rad/s] of the operating point at which the controller step is differentiated.
 #: The LuGre observer contains |v| and sign(v); CasADi differentiates them to 0 at v = 0,
@@ -488,7 +488,7 @@ class Margins:
         Frequency of that minimum [rad/s].
     bandwidth : float
         Closed-loop bandwidth [rad/s]: first frequency where |L/(1+L)| falls 3 dB below its
-        low-frequency value (nan if not found on the grid).
+        zero-frequency value (nan if not found on the grid).
     """
 
     gain_margin: float
@@ -678,9 +678,10 @@ def loop_margins(
         pm, wgc = min(pms, key=lambda p: abs(p[0]))
     else:
         pm, wgc = math.inf, math.nan
-    # bandwidth of T = L/(1+L)
+    # bandwidth of T = L/(1+L), relative to its zero-frequency value
     Tm = np.abs(L / (1.0 + L))
-    ref = Tm[0]
+    l0 = ev(float(w[0]) * 1e-6)
+    ref = abs(l0 / (1.0 + l0)) if math.isfinite(abs(l0)) else 1.0
     below = np.flatnonzero(Tm < ref / math.sqrt(2.0))
     bw = math.nan
     if below.size and below[0] > 0:
@@ -1099,10 +1100,13 @@ def _delay_line(d: int, T: float) -> Any:
     return control.ss(A, B, C, [[0.0]], dt=T)
 
 
-def _conserved_mask(A: FloatArray, Bext: FloatArray, tol: float = 1e-9) -> NDArray[np.bool_]:
+def _conserved_mask(A: FloatArray, Bext: FloatArray, tol: float = 1e-6) -> NDArray[np.bool_]:
     """True for eigenvalues that are *not* unreachable conserved modes at z = 1.
 
-    Computed in diagonally balanced coordinates (the physical ones span many decades).
+    PBH test |wᴴb| / (‖w‖‖b‖) < tol for every external input column b, in diagonally
+    balanced coordinates (the physical ones span many decades). The linearisation point
+    (velocity ε, see ``_LINEARIZATION_VELOCITY``) perturbs an exact conservation by
+    ~σ0 ε T/g ≈ 1e-10, hence the tolerance.
     """
     _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Ab = A * d[None, :] / d[:, None]

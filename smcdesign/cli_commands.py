@@ -11,6 +11,7 @@ __all__ = ["register_all", "COMMAND_MODULES"]
 COMMAND_MODULES = (
     "smcdesign.identification.cli",
     "smcdesign.commands",
+    "smcdesign.analysis_cli",
 )
 
 

@@ -48,6 +48,7 @@ import hashlib
 import itertools
 import json
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -705,7 +706,9 @@ def _sdp_step(As: list[FloatArray], kappa: float, solver: str | None
             cons.append(0.5 * (M + M.T) << s * eye)
         prob = cp.Problem(cp.Minimize(s), cons)
         try:
-            prob.solve(solver=used, **opts)
+            with warnings.catch_warnings():  # "solution may be inaccurate": verified below
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=used, **opts)
         except cp.error.SolverError as exc:
             status = f"solver error ({exc})"
             continue

@@ -41,6 +41,7 @@ __all__ = [
     "check_substeps",
     "sliding_bristle_rate",
     "max_steady_speed",
+    "refined_step",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -170,19 +171,101 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
-def rk4_step(f: ca.Function, nx: int, T: float, substeps: int) -> ca.Function:
-    """One ZOH sample of ``f(x, u)`` by ``substeps`` classic RK4 steps, as an SX Function."""
+def _rk4(f: ca.Function, x: Any, u: Any, h: Any, k1: Any = None) -> Any:
+    """One classic RK4 step of length ``h`` (``k1`` = f(x, u) if already known)."""
+    if k1 is None:
+        k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def rk4_step(
+    f: ca.Function, nx: int, T: float, substeps: int, *, kink_index: int | None = None
+) -> ca.Function:
+    """One ZOH sample of ``f(x, u)`` by ``substeps`` classic RK4 steps, as an SX Function.
+
+    With ``kink_index`` (the screw-speed state), each substep is split at the zero crossing of
+    that state predicted from its derivative at the substep start (Euler), so that the kink of
+    the LuGre model at zero velocity (|v| and the direction-dependent terms) falls on a step
+    boundary instead of inside an RK4 step; a substep without a predicted crossing is an
+    ordinary RK4 step followed by one of zero length. This costs two RK4 steps per substep.
+    """
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", f.size1_in(1))
     h = T / substeps
     xk = x
     for _ in range(substeps):
+        if kink_index is None:
+            xk = _rk4(f, xk, u, h)
+            continue
         k1 = f(xk, u)
-        k2 = f(xk + 0.5 * h * k1, u)
-        k3 = f(xk + 0.5 * h * k2, u)
-        k4 = f(xk + h * k3, u)
-        xk = xk + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("zoh_step", [x, u], [xk], ["x", "u"], ["xf"])
+        w0 = xk[kink_index]
+        w_pred = w0 + h * k1[kink_index]
+        theta = ca.if_else(w0 * w_pred < 0, w0 / (w0 - w_pred), 1.0)
+        xc = _rk4(f, xk, u, theta * h, k1)
+        xk = _rk4(f, xc, u, (1.0 - theta) * h)
+    name = "zoh_step" if kink_index is None else "zoh_step_split"
+    return ca.Function(name, [x, u], [xk], ["x", "u"], ["xf"])
+
+
+@lru_cache(maxsize=64)
+def _cached_step(f: ca.Function, nx: int, T: float, substeps: int, kink: int | None) -> ca.Function:
+    return rk4_step(f, nx, T, substeps, kink_index=kink)
+
+
+#: Refinement near velocity reversals: substep h with h·|ω̇| <= 0.5·vs.
+_REFINE_C = 0.5
+#: ... inside the zone |ω| < 10·vs + 2·|ω̇|·T (Stribeck curve and kink at ω = 0).
+_REFINE_BAND = 10.0
+
+
+def _drive_inertia(model: PlantModel) -> float:
+    return model.mech.j_rot if model.name == "two_mass" else model.mech.inertia
+
+
+def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
+    """ZOH step ``(x, u) -> x_next`` with substeps refined near velocity reversals (MX Function).
+
+    Far from zero screw speed the sample is ``substeps`` plain RK4 substeps. In the zone
+    |ω| < 10 vs + 2 |ω̇| T where the Stribeck curve and the kink of the LuGre model at ω = 0
+    are met, and when the speed changes quickly there (|ω̇| T > 0.5 vs · substeps) or may
+    cross zero within the sample (|ω| < 3 |ω̇| T), it is ``substeps · 2^L`` substeps split
+    at the zero crossings (:func:`rk4_step` with ``kink_index``), with the smallest
+    L <= ``levels`` such that h |ω̇| <= 0.5 vs. ω̇ is evaluated at the sample start. Only the
+    selected branch is evaluated.
+    """
+    fp = model.friction
+    iw = model.states.index("omega")
+    nx = model.nx
+    vs_min = min(fp.vs, fp.vs_negative)
+    vs_max = max(fp.vs, fp.vs_negative)
+    coarse = _cached_step(model.f, nx, T, substeps, None)
+    fine = [_cached_step(model.f, nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)]
+    xs = ca.SX.sym("x", nx)
+    us = ca.SX.sym("u", 1)
+    a = ca.fabs(model.f(xs, us)[iw])
+    w = ca.fabs(xs[iw])
+    need = T * a / (_REFINE_C * vs_min * substeps)
+    level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
+    zone = ca.logic_and(
+        w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, w < 3.0 * a * T)
+    )
+    select = ca.Function("select", [xs, us], [ca.if_else(zone, level, -1.0)])
+    switch = ca.Function.conditional("refine", fine, coarse)
+    x = ca.MX.sym("x", nx)
+    u = ca.MX.sym("u", 1)
+    return ca.Function("zoh_step_refined", [x, u], [switch(select(x, u), x, u)], ["x", "u"],
+                       ["xf"])
+
+
+def _refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
+    """Levels needed for accelerations up to 2 (|u|max + Fs)/J (factor 2: headroom)."""
+    fp = model.friction
+    a_max = 2.0 * (u_top + max(fp.fs, fp.fs_negative)) / _drive_inertia(model)
+    need = T * a_max / (_REFINE_C * min(fp.vs, fp.vs_negative) * substeps)
+    return max(0, min(10, int(math.ceil(math.log2(max(need, 1.0))))))
 
 
 @dataclass(frozen=True)
@@ -315,8 +398,8 @@ def _compiled_run(step: ca.Function, n: int) -> ca.Function:
 @lru_cache(maxsize=32)
 def _compiled_run_with_output(step: ca.Function, h: ca.Function, n: int) -> ca.Function:
     """N ZOH steps that also return h(x_k), k = 0..N−1, in the same compiled loop."""
-    x = ca.SX.sym("x", step.size1_in(0))
-    u = ca.SX.sym("u", step.size1_in(1))
+    x = ca.MX.sym("x", step.size1_in(0))
+    u = ca.MX.sym("u", step.size1_in(1))
     fused = ca.Function("zoh_step_y", [x, u], [step(x, u), h(x)], ["x", "u"], ["xf", "y"])
     return fused.mapaccum("run", n, [0], [0])
 
@@ -331,19 +414,22 @@ class Simulator:
     T : float
         Sample period [s] (default 200 µs = 5 kHz).
     substeps : int, optional
-        RK4 substeps per sample, fixed for every run. By default (``None``) each run uses the
-        rule of :func:`default_substeps` for the top speed *that run* can reach: the steady
-        sliding speed under its largest torque |u| (or the initial speed if higher). For any
-        torque within the actuator range that is at most :attr:`substeps`, the count
-        :func:`default_substeps` gives at the actuator limit. The count used is recorded in
-        :attr:`SimResult.substeps`.
+        Base number of RK4 substeps per sample, fixed for every run. By default (``None``)
+        each run uses the rule of :func:`default_substeps` for the top speed *that run* can
+        reach: the steady sliding speed under its largest torque |u| (or the initial speed if
+        higher). For any torque within the actuator range that is at most :attr:`substeps`,
+        the count :func:`default_substeps` gives at the actuator limit.
+    refine : bool
+        Refine the substeps near velocity reversals (:func:`refined_step`; default). With
+        ``False`` every sample is plain RK4 with the base count, as :attr:`step`.
 
     Attributes
     ----------
     substeps : int
-        The fixed count, or (default) the count at the actuator limit.
+        The fixed base count, or (default) the count at the actuator limit.
     step : casadi.Function
-        ``step(x, u) -> x_next``: one ZOH sample with :attr:`substeps` RK4 substeps.
+        ``step(x, u) -> x_next``: one ZOH sample of :attr:`substeps` plain RK4 substeps, an SX
+        Function for embedding in other compiled loops.
 
     Examples
     --------
@@ -357,7 +443,12 @@ class Simulator:
     """
 
     def __init__(
-        self, model: PlantModel, T: float = DEFAULT_SAMPLE_TIME, substeps: int | None = None
+        self,
+        model: PlantModel,
+        T: float = DEFAULT_SAMPLE_TIME,
+        substeps: int | None = None,
+        *,
+        refine: bool = True,
     ):
         if not isinstance(model, PlantModel):
             raise TypeError(f"model must be a PlantModel, got {type(model).__name__}")
@@ -367,25 +458,22 @@ class Simulator:
             or substeps < 1
         ):
             raise ValueError(f"substeps must be an integer >= 1, got {_fmt(substeps)}")
+        if not isinstance(refine, bool):
+            raise ValueError(f"refine must be True or False, got {_fmt(refine)}")
         self.model: PlantModel = model
         self.T: float = T
+        self.refine: bool = refine
         self._auto = substeps is None
-        self._steps: dict[int, ca.Function] = {}
         self._rho = _oscillatory_rate(model) if self._auto else math.nan
         if substeps is None:
             w_pos, w_neg = _steady_speeds(model, model.mech.k_u * model.mech.u_max)
             substeps = _substeps_rule(model, T, self._rho, w_pos, w_neg)
         self.substeps: int = int(substeps)
-        self.step: ca.Function = self.step_function(self.substeps)
-
-    def step_function(self, substeps: int) -> ca.Function:
-        """The ZOH step ``(x, u) -> x_next`` with ``substeps`` RK4 substeps (cached)."""
-        if substeps not in self._steps:
-            self._steps[substeps] = rk4_step(self.model.f, self.model.nx, self.T, substeps)
-        return self._steps[substeps]
+        self.step: ca.Function = _cached_step(model.f, model.nx, T, self.substeps, None)
+        self._refined: dict[tuple[int, int], ca.Function] = {}
 
     def substeps_for(self, u: ArrayLike, x0: ArrayLike | None = None) -> int:
-        """Substeps a run of torque ``u`` [N·m] from ``x0`` uses (see class docstring)."""
+        """Base substeps a run of torque ``u`` [N·m] from ``x0`` uses (see class docstring)."""
         if not self._auto:
             return self.substeps
         uu = np.asarray(u, dtype=float)
@@ -394,6 +482,18 @@ class Simulator:
         xs = self._x0(x0)
         w0 = abs(float(xs[self.model.states.index("omega")]))
         return _substeps_rule(self.model, self.T, self._rho, max(w_pos, w0), max(w_neg, w0))
+
+    def step_function(self, u: ArrayLike, x0: ArrayLike | None = None) -> ca.Function:
+        """The ZOH step ``(x, u) -> x_next`` a run of torque ``u`` from ``x0`` uses."""
+        n = self.substeps_for(u, x0)
+        if not self.refine:
+            return _cached_step(self.model.f, self.model.nx, self.T, n, None)
+        uu = np.asarray(u, dtype=float)
+        u_top = float(np.max(np.abs(uu))) if uu.size else 0.0
+        key = (n, _refine_levels(self.model, self.T, n, u_top))
+        if key not in self._refined:
+            self._refined[key] = refined_step(self.model, self.T, *key)
+        return self._refined[key]
 
     def simulate(
         self, u: ArrayLike, x0: ArrayLike | None = None, *, t0: float = 0.0
@@ -411,8 +511,8 @@ class Simulator:
         Warns
         -----
         SubstepWarning
-            If the screw speed reached a value at which the substep is beyond RK4's stability
-            limit for the sliding bristle mode (see :func:`check_substeps`).
+            If the screw speed reached a value at which the base substep is beyond RK4's
+            stability limit for the sliding bristle mode (see :func:`check_substeps`).
         """
         if not (isinstance(t0, numbers.Real) and not isinstance(t0, bool)
                 and math.isfinite(t0)):
@@ -426,7 +526,7 @@ class Simulator:
         xs = self._x0(x0)
         n = uu.size
         substeps = self.substeps_for(uu, xs)
-        run = _compiled_run_with_output(self.step_function(substeps), self.model.h, n)
+        run = _compiled_run_with_output(self.step_function(uu, xs), self.model.h, n)
         xf, yk = run(xs, uu[None, :])
         x = np.vstack([xs, np.asarray(xf).T])
         t = float(t0) + self.T * np.arange(n + 1)
