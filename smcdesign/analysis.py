@@ -609,9 +609,10 @@ def loop_margins(
         if isinstance(sys, control.StateSpace):
             sb = balance(sys)[0]
             if _is_discrete(sys):
-                resp_fn = lambda w: _ss_response(sb, np.exp(1j * w * sys.dt))  # noqa: E731
+                resp_fn = lambda w: _ss_response(  # noqa: E731
+                    sb, np.exp(1j * w * sys.dt).astype(complex))
             else:
-                resp_fn = lambda w: _ss_response(sb, 1j * w)  # noqa: E731
+                resp_fn = lambda w: _ss_response(sb, (1j * w).astype(complex))  # noqa: E731
         else:
             resp_fn = lambda w: frequency_response(sys, w)  # noqa: E731
         if omega is None:
@@ -768,16 +769,31 @@ class LinearController:
         """The y → v channel (SISO)."""
         return self.sys[0, 0]
 
+    def to_dict(self) -> dict[str, Any]:
+        """Matrices as nested lists, with the state names."""
+        return {
+            "states": list(self.sys.state_labels),
+            "inputs": list(self.sys.input_labels),
+            "A": np.asarray(self.sys.A).tolist(),
+            "B": np.asarray(self.sys.B).tolist(),
+            "C": np.asarray(self.sys.C).tolist(),
+            "D": np.asarray(self.sys.D).tolist(),
+            "dt": float(self.sys.dt),
+        }
+
 
 def _operating_state(controller: DiscreteController) -> FloatArray:
     x0 = np.asarray(controller.initial_state(0.0), float).copy()
     names = controller.state_names
     eps = _LINEARIZATION_VELOCITY
     if isinstance(controller, SlidingModeController):
-        if controller.params.kalman is not None:
-            x0[names.index("xhat_1")] = eps  # θ̂̇ (the Kalman model's 2nd state is ω)
+        key = "xhat_1" if controller.params.kalman is not None else "theta_prev"
+        if key not in names:
+            raise ValueError(f"controller state {key!r} not found in {names}")
+        if key == "xhat_1":
+            x0[names.index(key)] = eps  # θ̂̇ (the Kalman model's 2nd state is ω)
         else:
-            x0[names.index("theta_prev")] = -eps * controller.T  # (θ − θ_prev)/T = ε
+            x0[names.index(key)] = -eps * controller.T  # (θ − θ_prev)/T = ε
     elif "y_prev" in names:  # PID: velocity from the first difference of y
         lead = float(getattr(getattr(controller, "params", None), "lead", 1.0))
         x0[names.index("y_prev")] = -eps * controller.T * lead
@@ -1064,12 +1080,12 @@ class DiscreteLoop:
         Returns ``(t, y, v)``: sample times [s], measured slide position [m], command [V],
         for samples k = 0..n_steps−1, as the ClosedLoop engine reports them.
         """
-        t = self.T * np.arange(n_steps)
+        t = np.asarray(self.T * np.arange(n_steps), dtype=np.float64)
         U = np.zeros((4, n_steps))
         U[0] = amplitude
         resp = control.forced_response(self.closed_loop, T=t, U=U)
         out = np.asarray(resp.outputs)
-        return t, out[0], out[1]
+        return t, np.asarray(out[0], float), np.asarray(out[1], float)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe summary."""
@@ -1207,7 +1223,7 @@ def discrete_loop(
         Acl, Bcl, Ccl, Dcl, dt=T, inputs=["r", "r_dot", "r_ddot", "d"], outputs=["y", "v"],
         states=states, name="closed_loop",
     )
-    poles = np.linalg.eigvals(Acl)
+    poles = np.linalg.eigvals(Acl).astype(complex)
     # external inputs incl. measurement noise at y (enters like the plant output)
     Bn = np.zeros((N, 1))
     Bn[n + d:, 0] = Bc[:, 0]

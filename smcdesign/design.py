@@ -30,10 +30,14 @@
 * **Robust stability certificate** (:func:`robust_certificate`): a common quadratic
   Lyapunov function of the linearised discrete closed loop over a grid on the box of
   (inertia, σ0): P ≻ 0 with A_iᵀ P A_i − P ≺ 0 at every grid point (an LMI, cvxpy with
-  CLARABEL or SCS), in a common diagonal state scaling (the physical states mix metres and
-  radians and span ~10 decades). A_i depends nonlinearly on (J, σ0) (through the matrix
+  CLARABEL, SCS as fallback), posed in a common diagonal state scaling (the physical
+  states mix metres and radians and span ~10 decades) and refined by a short sequence of
+  SDPs because the Lyapunov matrix of this loop has a condition number ~1e6–1e7 (details
+  in :func:`robust_certificate`). The result is verified without the solver
+  (‖M A_i M⁻¹‖₂ < 1 with P = MᵀM). A_i depends nonlinearly on (J, σ0) (through the matrix
   exponential), so the certificate is exact at the points checked; use ``grid > 2`` to
-  check interior points. On failure the offending point is named.
+  check interior points. On failure the offending point is named (an unstable vertex
+  first; otherwise the point with the largest Lyapunov increase when the SDPs stall).
 
 The study configuration (:func:`load_study`, bundled default ``smcdesign/data/study.toml``)
 collects the plant, true and nominal friction, instruments, design rules, uncertainty box
@@ -52,7 +56,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -305,7 +309,7 @@ def switching_gain_bound(
     tt = np.tile(t, len(references))
     ri = np.concatenate(ref_idx)
     nom = _nominal_static(nominal)
-    f_hat = _static_friction(v, {k: np.float64(x) for k, x in nom.items()})
+    f_hat = _static_friction(v, {k: np.asarray(x, float) for k, x in nom.items()})
     uncertain = [k for k in _STATIC_FIELDS if k in uncertainty.friction]
     jf_lo, jf_hi = uncertainty.inertia_factor
     inertia_part = max(abs(jf_lo - 1.0), abs(jf_hi - 1.0)) * j_hat * float(np.max(np.abs(a)))
@@ -315,7 +319,7 @@ def switching_gain_bound(
     best_vertex: dict[str, float] = {}
     for combo in itertools.product(*[(0, 1)] * len(uncertain)):
         par = dict(nom)
-        for name, c in zip(uncertain, combo):
+        for name, c in zip(uncertain, combo, strict=True):
             par[name] = uncertainty.friction[name][c]
         for side in ("fc", "fs", "vs", "sigma2"):
             neg = f"{side}_neg"
@@ -324,7 +328,7 @@ def switching_gain_bound(
                 nom[neg] == nom[side]
             ):
                 par[neg] = par[side]
-        f_err = _static_friction(v, {k: np.float64(x) for k, x in par.items()}) - f_hat
+        f_err = _static_friction(v, {k: np.asarray(x, float) for k, x in par.items()}) - f_hat
         friction_part = max(friction_part, float(np.max(np.abs(f_err))))
         for jf in sorted({jf_lo, jf_hi}):
             n_vert += 1
@@ -686,6 +690,7 @@ def _sdp_step(As: list[FloatArray], kappa: float, solver: str | None
     n = As[0].shape[0]
     eye = np.eye(n)
     installed = cp.installed_solvers()
+    attempts: list[tuple[str, float, dict[str, Any]]]
     if solver is not None:
         attempts = [(solver, kappa, {})]
     else:
@@ -811,7 +816,7 @@ def robust_certificate(
     Abar = np.mean([np.abs(A) for A in Al], axis=0)
     _, (d, _) = scipy.linalg.matrix_balance(Abar, permute=False, separate=True)
     d = np.asarray(d, float)
-    Ats = _project_conserved([A * d[None, :] / d[:, None] for A in Al])
+    Ats = _project_conserved([np.asarray(A * d[None, :] / d[:, None], float) for A in Al])
     Ac = Ats.pop()
     base = Ats
     Tm = _real_modal(Ac)
@@ -827,7 +832,7 @@ def robust_certificate(
 
     def in_metric(Wm: FloatArray) -> list[FloatArray]:
         # W B W⁻¹ recomputed from the scaled matrices (independent of the iteration path)
-        return [np.linalg.solve(Wm.T, (Wm @ B).T).T for B in base]
+        return [np.asarray(np.linalg.solve(Wm.T, (Wm @ B).T).T, np.float64) for B in base]
 
     s_prev = math.inf
     used, status = "none", "not solved"
@@ -837,7 +842,7 @@ def robust_certificate(
         Ats = in_metric(W)
         norms = [float(np.linalg.norm(A, 2)) for A in Ats]
         if max(norms) < 1.0 - 1e-6:
-            for p, nv in zip(pts, norms):
+            for p, nv in zip(pts, norms, strict=True):
                 p["decay"] = nv
             Mfull = W @ M if W.shape[1] == len(live) else None
             return RobustCertificate(
@@ -916,8 +921,8 @@ class DesignRules:
 class ControllerConfig:
     """Controller structure: gain law, pairing, estimator, saturation."""
 
-    gain: str = "variable"
-    pairing: str = "causal"
+    gain: Literal["fixed", "variable"] = "variable"
+    pairing: Literal["causal", "literal"] = "causal"
     kalman: bool = True
     kalman_process_noise: float = 5e-3
     kalman_measurement_noise: float = 1e-9
@@ -1140,8 +1145,10 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
     ct = _Table(src, "controller", raw.get("controller", {}))
     kmax = ct.get("K_max", None)
     controller = ControllerConfig(
-        gain=ct.choice("gain", "variable", ("variable", "fixed")),
-        pairing=ct.choice("pairing", "causal", ("causal", "literal")),
+        gain=cast(Literal["fixed", "variable"],
+                  ct.choice("gain", "variable", ("variable", "fixed"))),
+        pairing=cast(Literal["causal", "literal"],
+                     ct.choice("pairing", "causal", ("causal", "literal"))),
         kalman=ct.boolean("kalman", True),
         kalman_process_noise=ct.number("kalman_process_noise", 5e-3, "N·m", positive=True),
         kalman_measurement_noise=ct.number("kalman_measurement_noise", 1e-9, "m",
@@ -1233,7 +1240,7 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
                           f"got {grid.t_start!r}")
     for key in ("payload_kg", "amplitude_m", "frequency_hz"):
         vals = getattr(grid, key)
-        if any(b <= a for a, b in zip(vals, vals[1:])):
+        if any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
             raise ConfigError(f"{gt.where(key)}: must be strictly increasing, got {list(vals)}")
     return StudyConfig(
         name=name, source=src, mech=mech, friction_true=f_true, friction_nominal=f_nom,
@@ -1318,8 +1325,8 @@ def design_point(
                                  lead=mech.lead, k_u=mech.k_u, eta=eta.eta, t_final=tf,
                                  T=study.T)
     base = SMCParams(
-        lam=lam.lam, j_hat=j_hat, k_u=mech.k_u, lead=mech.lead, gain=ctl.gain,
-        K=bound.K, eta=eta.eta, pairing=ctl.pairing, phi=rules.phi_candidates[0],
+        lam=lam.lam, j_hat=j_hat, k_u=mech.k_u, lead=mech.lead,
+        gain=ctl.gain, K=bound.K, eta=eta.eta, pairing=ctl.pairing, phi=rules.phi_candidates[0],
         K_max=ctl.K_max, friction=study.friction_nominal, delay=study.instruments.delay,
         u_max=ctl.u_max, T=study.T, kalman=kf,
     )

@@ -231,7 +231,8 @@ def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.
     Far from zero screw speed the sample is ``substeps`` plain RK4 substeps. In the zone
     |ω| < 10 vs + 2 |ω̇| T where the Stribeck curve and the kink of the LuGre model at ω = 0
     are met, and when the speed changes quickly there (|ω̇| T > 0.5 vs · substeps) or may
-    cross zero within the sample (|ω| < 3 |ω̇| T), it is ``substeps · 2^L`` substeps split
+    cross zero within the sample (|ω| < 3 |ω̇| T, unless |ω̇| T < 1e-3 vs: at rest), it is
+    ``substeps · 2^L`` substeps split
     at the zero crossings (:func:`rk4_step` with ``kink_index``), with the smallest
     L <= ``levels`` such that h |ω̇| <= 0.5 vs. ω̇ is evaluated at the sample start. Only the
     selected branch is evaluated.
@@ -249,9 +250,8 @@ def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.
     w = ca.fabs(xs[iw])
     need = T * a / (_REFINE_C * vs_min * substeps)
     level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
-    zone = ca.logic_and(
-        w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, w < 3.0 * a * T)
-    )
+    crossing = ca.logic_and(w < 3.0 * a * T, a * T > 1e-3 * vs_min)
+    zone = ca.logic_and(w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, crossing))
     select = ca.Function("select", [xs, us], [ca.if_else(zone, level, -1.0)])
     switch = ca.Function.conditional("refine", fine, coarse)
     x = ca.MX.sym("x", nx)

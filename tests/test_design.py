@@ -154,7 +154,7 @@ def test_gain_bound_dominates_random_plants_in_the_box(study):
             continue
         p = dataclasses.replace(study.friction_nominal, **vals)
         jf = rng.uniform(*unc.inertia_factor)
-        for v, a, fh in zip(vel, acc, f_hat):
+        for v, a, fh in zip(vel, acc, f_hat, strict=True):
             d = np.abs((jf - 1) * jh * a + LuGre(p).steady_state(v) - fh)
             worst = max(worst, float(np.max(d)))
     assert 0 < worst <= b.delta_max * (1 + 1e-12)

@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 
 from smcdesign import __version__, cli, cli_commands
-from smcdesign.design import GAIN_COLUMNS, DEFAULT_STUDY, GainRow, GainTable, design_point, load_study
+from smcdesign.design import (
+    DEFAULT_STUDY,
+    GAIN_COLUMNS,
+    GainRow,
+    GainTable,
+    design_point,
+    load_study,
+)
 from smcdesign.export import (
     C_FLAGS,
     compile_c,
@@ -65,7 +72,7 @@ def test_gain_table_csv_and_json_round_trip():
     body = [line for line in text.splitlines() if not line.startswith("#")]
     rows = list(csv.DictReader(body))
     assert list(rows[0]) == list(GAIN_COLUMNS)
-    for r, row in zip(tab.rows, rows):
+    for r, row in zip(tab.rows, rows, strict=True):
         for k in GAIN_COLUMNS:
             a, b = float(row[k]), float(getattr(r, k))
             assert a == b or (math.isnan(a) and math.isnan(b))  # repr: exact round trip
@@ -106,7 +113,7 @@ def test_gain_table_header_compiles_and_lookup_matches(tmp_path):
         d = [abs(x - g) for g in grid]
         return d.index(min(d))
 
-    for (p, a, f), line in zip(probes, lines):
+    for (p, a, f), line in zip(probes, lines[:-1], strict=True):
         i = (nearest(tab.payload_kg, p) * len(tab.amplitude_m) + nearest(tab.amplitude_m, a)
              ) * len(tab.frequency_hz) + nearest(tab.frequency_hz, f)
         got = line.split()
@@ -151,7 +158,8 @@ def test_generated_controller_matches_python_over_a_closed_loop_run(tmp_path, st
     y = res.signals["y"]
     x0 = ctrl.initial_state(0.0)
     stdin = " ".join(f"{v:.17g}" for v in x0) + "\n" + "\n".join(
-        f"{a:.17g} {b:.17g} {c:.17g} {d:.17g}" for a, b, c, d in zip(y, r, rd, rdd)) + "\n"
+        f"{a:.17g} {b:.17g} {c:.17g} {d:.17g}"
+        for a, b, c, d in zip(y, r, rd, rdd, strict=True)) + "\n"
     out = np.array([[float(x) for x in line.split()] for line in _run(exe, stdin).splitlines()])
     assert out.shape == (N, 1 + ctrl.nc + len(ctrl.log_names))
     # the Python step, fed the same sequence
