@@ -15,7 +15,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     from smcdesign.testbed import Testbed
 
     tb = Testbed.load(args.testbed) if args.testbed else None
-    res = run_study(args.out, testbed=tb, quick=args.quick)
+    res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal)
     n_yes = sum(c["reproduced"] == "yes" for c in res.claims)
     print(f"wrote {Path(args.out) / 'report.md'}: {n_yes}/{len(res.claims)} claims reproduced")
     return 0
@@ -79,6 +79,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument("--testbed", type=Path, default=None, help="testbed TOML (default: bundled)")
     p.add_argument("--quick", action="store_true", help="fewer friction-map points")
+    p.add_argument("--nominal", choices=("identified", "config"), default="identified",
+                   help="controller model: identified on the rig first (default) or the "
+                   "testbed's [nominal] hand estimate")
     p.set_defaults(func=_reproduce)
     s = sub.add_parser("simulate", help="one closed-loop run from a TOML config, to CSV")
     s.add_argument("--config", required=True, type=Path, help="run config TOML")

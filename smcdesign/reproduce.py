@@ -139,6 +139,31 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     return runs, info
 
 
+def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> float:
+    """Overshoot [%] of the fixed-gain SMC step on an ideal plant (independent check).
+
+    Frictionless reduced-order plant, perfect model (Ĵ = J), no delay, no noise: what eq. (5)
+    with switching gain ``K`` [V] gives by itself. With K > 0 the step starts off the
+    surface (S = 2λĴe0); the reaching phase builds up ∫e, which the sliding motion on S = 0
+    must unwind, so the error overshoots even though eq. (18) has a double real pole.
+    """
+    from smcdesign.controllers import SlidingModeController, SMCParams
+    from smcdesign.friction import LuGreParams
+    from smcdesign.loop import ClosedLoop, Instruments
+    from smcdesign.metrics import overshoot_pct
+    from smcdesign.plant import reduced_order_model
+
+    # negligible friction: σ0 z stays < 1e-9 N·m over the run, g = 1 keeps the model non-stiff
+    negligible = LuGreParams(sigma0=1e-6, sigma1=0.0, sigma2=0.0, fc=1.0, fs=1.0, vs=1.0)
+    plant = reduced_order_model(tb.nominal_mech(), negligible)
+    c = SlidingModeController(SMCParams(
+        lam=tb.design.lam, j_hat=plant.mech.inertia, k_u=plant.mech.k_u, lead=plant.mech.lead,
+        gain="fixed", K=K, delay=0, T=tb.T))
+    r = ClosedLoop(plant, c, Instruments(delay=0)).run(STEP_DURATION,
+                                                       Step(amplitude, t0=STEP_TIME))
+    return float(overshoot_pct(r.t[:-1], r.slide_position[:-1], 0.0, amplitude))
+
+
 def _claim(claim: str, paper: str, measured: str, ok: bool | None) -> dict[str, Any]:
     return {
         "claim": claim,
@@ -189,10 +214,13 @@ def _claims(m: dict[str, dict[str, Any]], extra: dict[str, Any]) -> list[dict[st
         bool(max(ss) <= 5.0),
     ))
     ov = [g(f"vgsmc_step_{k}", "overshoot_pct") for k in ("1um", "2p5um")]
+    ideal = extra["ideal_step_overshoot_pct"]
     out.append(_claim(
         "Proposed steps are critically damped (eq. 18, Figs. 7, 8)",
         "smooth, no overshoot",
-        f"overshoot {ov[0]:.1f} % (1 µm), {ov[1]:.1f} % (2.5 µm)",
+        f"overshoot {ov[0]:.1f} % (1 µm), {ov[1]:.1f} % (2.5 µm); an ideal frictionless "
+        f"plant with a perfect model gives {ideal['K0']:.1f} % at K = 0 but "
+        f"{ideal['Kmean']:.1f} % at K = {ideal['K_V']:.3f} V (reaching phase, see below)",
         bool(max(ov) <= 2.0),
     ))
     rv, rc = g("vgsmc_sine_1um_2hz", "rms_error_nm"), g("smc_sine_1um_2hz", "rms_error_nm")
@@ -229,12 +257,11 @@ def _claims(m: dict[str, dict[str, Any]], extra: dict[str, Any]) -> list[dict[st
         f"{km:.3f} V",
         bool(0.05 <= km <= 0.2),
     ))
-    del extra
     return out
 
 
 def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
-              quick: bool = False) -> StudyResult:
+              quick: bool = False, nominal: str = "identified") -> StudyResult:
     """Run the paper's study on the virtual testbed and write the report to ``out_dir``.
 
     Parameters
@@ -245,13 +272,37 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         The rig (default: the bundled config).
     quick : bool
         Fewer friction-map points (for tests); the closed-loop tests are unchanged.
+    nominal : {"identified", "config"}
+        Where the controllers' F̂ and Ĵ come from: ``"identified"`` runs the virtual
+        experiments and fits (:func:`smcdesign.workflow.identify_testbed`) first, as on a
+        real rig; ``"config"`` uses the hand estimate in the testbed's ``[nominal]`` table.
     """
     from smcdesign import plots
 
+    if nominal not in ("identified", "config"):
+        raise ValueError(f"nominal must be 'identified' or 'config', got {nominal!r}")
     tb = testbed or Testbed.load()
     out = Path(out_dir)
     figs = out / "figures"
     result = StudyResult()
+    result.extra["nominal_source"] = nominal
+    if nominal == "identified":
+        from smcdesign.workflow import identify_testbed
+
+        ident = identify_testbed(tb)
+        tb = tb.with_nominal(j_hat=ident.inertia, friction_hat=ident.friction)
+        for name, doc in (("static", ident.static_fit), ("drive", ident.drive_fit),
+                          ("dynamic", ident.dynamic_fit)):
+            atomic_write_text(out / "identification" / f"{name}_fit.json",
+                              json.dumps(doc, indent=2, default=_js) + "\n")
+        result.extra["identification"] = {
+            "warnings": list(ident.warnings),
+        }
+    true_j = tb.mech.j_rot + (tb.mech.m1 + tb.mech.m2) * tb.mech.lead**2
+    result.extra["controller_model"] = {
+        "j_hat": tb.j_hat, "j_true": true_j,
+        "friction_hat": tb.friction_hat.to_dict(), "friction_true": tb.friction.to_dict(),
+    }
 
     # Fig. 2: friction-velocity map; Fig. 3: open loop 100 mV
     vels = None
@@ -286,6 +337,11 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         result.experiments[name] = _metrics(res, step, STEP_TIME if step else None)
         result.experiments[name]["controller"] = name.split("_")[0]
         result.experiments[name]["duration_s"] = float(res.t[-1])
+    result.extra["ideal_step_overshoot_pct"] = {
+        "K_V": info["K_fixed_V"],
+        "K0": ideal_step_overshoot(tb, 0.0),
+        "Kmean": ideal_step_overshoot(tb, info["K_fixed_V"]),
+    }
     result.claims = _claims(result.experiments, result.extra)
 
     # figures
@@ -354,6 +410,31 @@ def _fmt(x: Any, nd: int = 1) -> str:
     return f"{x:.{nd}f}"
 
 
+def _model_table(ex: dict[str, Any]) -> str:
+    cm = ex["controller_model"]
+    src = ex["nominal_source"]
+    head = (
+        "F̂ and Ĵ were identified on the rig first (virtual PI velocity sweep → static map; "
+        "PD multi-sine trajectory → inertia; open-loop presliding steps → σ0, σ1; fit files in "
+        "`identification/`)." if src == "identified" else
+        "F̂ and Ĵ are the hand estimate of the testbed's `[nominal]` table."
+    )
+    rows = [head, "", "| parameter | given to the controller | true (rig) | error |",
+            "|---|---|---|---|"]
+
+    def row(name: str, hat: float, true: float) -> None:
+        err = (hat - true) / true * 100 if true else float("nan")
+        rows.append(f"| {name} | {hat:.4g} | {true:.4g} | {err:+.1f} % |")
+
+    row("J [kg·m²]", cm["j_hat"], cm["j_true"])
+    fh, ft = cm["friction_hat"], cm["friction_true"]
+    for key in ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs"):
+        row(key, fh[key], ft[key])
+    for key, base in (("fc_neg", "fc"), ("fs_neg", "fs")):
+        row(key, fh.get(key, fh[base]), ft.get(key, ft[base]))
+    return "\n".join(rows)
+
+
 def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
     m = res.experiments
     ex = res.extra
@@ -365,8 +446,12 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
         "measured in this run on the virtual testbed (`smcdesign/data/testbed.toml`): the "
         "two-mass ball-screw model of Table 1 with direction-biased LuGre friction, 5 kHz "
         "sampling, ZOH, one-sample computation delay, a 1.24 nm interferometer with 0.5 nm "
-        "noise and a ±10 V DAC. The controllers see only nominal values (Table-1 inertia, "
-        "a symmetric friction estimate), never the truth.",
+        "noise and a ±10 V DAC. The controllers never see the true values (see the next "
+        "section for what they were given).",
+        "",
+        "## What the controllers were given",
+        "",
+        _model_table(ex),
         "",
         "## The paper's claims beside the numbers measured here",
         "",
@@ -428,6 +513,17 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
             continue
         lines += [f"![{key}]({path})", ""]
     lines += [
+        "## Why the steps overshoot",
+        "",
+        "Eq. (18) holds on the surface S = 0. A step starts off it: S jumps to 2λĴe0 while "
+        "∫e = 0, and K sgn(S) drives S back to zero. On the way ∫e grows, and on S = 0 "
+        "(ė + 2λe + λ²∫e = 0) the error must change sign to unwind it. The same overshoot "
+        "appears on an ideal frictionless plant with a perfect model "
+        f"({ex['ideal_step_overshoot_pct']['Kmean']:.1f} % at the study's K, "
+        f"{ex['ideal_step_overshoot_pct']['K0']:.1f} % at K = 0), so it is a property of the "
+        "surface with its integral term, not of the rig. The paper's Figs. 7–8 may have "
+        "used a smoothed command or a reset integral; it does not say.",
+        "",
         "## Beyond the paper: boundary layer",
         "",
         "The rows `vgsmcbl_*` replace sgn(S) by sat(S/(Ĵφ)) with φ = "

@@ -119,3 +119,30 @@ def test_simulate_bad_config_one_line_exit_2_no_output(
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err, err
     assert not out.exists()
+
+
+def test_ideal_step_overshoot_explains_the_step_claim() -> None:
+    """Eq. (5) with its integral term: no overshoot at K = 0 (eq. 18 holds from the start,
+    e = e0(1 + λt)e^{-λt} is monotone), but a reaching phase (K > 0) builds up ∫e that the
+    sliding motion must unwind, so the same perfect, frictionless plant overshoots."""
+    from smcdesign.reproduce import ideal_step_overshoot
+    from smcdesign.testbed import Testbed
+
+    tb = Testbed.load()
+    # 0.5 %: the sampled loop (λT = 0.03) adds at most a fraction of a percent to the
+    # monotone continuous response; quantization and noise are off
+    assert ideal_step_overshoot(tb, 0.0) < 0.5
+    # 5 %: far below the 20-40 % measured for K in the study's range, far above numerics
+    assert ideal_step_overshoot(tb, 0.035) > 5.0
+
+
+def test_reproduce_uses_identified_values(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    assert doc["extra"]["nominal_source"] == "identified"
+    cm = doc["extra"]["controller_model"]
+    # identified values, not the truth and not the config's hand estimate (6.728e-5)
+    assert cm["j_hat"] != cm["j_true"]
+    assert abs(cm["j_hat"] - cm["j_true"]) / cm["j_true"] < 0.02  # issue-4 inertia tolerance
+    assert cm["friction_hat"]["fc_neg"] != cm["friction_true"]["fc_neg"]
+    for name in ("static", "drive", "dynamic"):
+        assert (study / "identification" / f"{name}_fit.json").is_file()
