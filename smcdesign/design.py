@@ -924,8 +924,9 @@ class ControllerConfig:
     gain: Literal["fixed", "variable"] = "variable"
     pairing: Literal["causal", "literal"] = "causal"
     kalman: bool = True
-    kalman_process_noise: float = 5e-3
+    kalman_process_noise: float = 1e-3
     kalman_measurement_noise: float = 1e-9
+    kalman_disturbance_noise: float | None = None
     u_max: float = 10.0
     K_max: float | None = None
 
@@ -1150,9 +1151,12 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
         pairing=cast(Literal["causal", "literal"],
                      ct.choice("pairing", "causal", ("causal", "literal"))),
         kalman=ct.boolean("kalman", True),
-        kalman_process_noise=ct.number("kalman_process_noise", 5e-3, "N·m", positive=True),
+        kalman_process_noise=ct.number("kalman_process_noise", 1e-3, "N·m", positive=True),
         kalman_measurement_noise=ct.number("kalman_measurement_noise", 1e-9, "m",
                                            positive=True),
+        kalman_disturbance_noise=(
+            None if ct.get("kalman_disturbance_noise", 0.0) in (None, 0, 0.0)
+            else ct.number("kalman_disturbance_noise", 0.0, "N·m", positive=True)),
         u_max=ct.number("u_max", instruments.u_max, "V", positive=True),
         K_max=None if kmax is None else ct.number("K_max", None, "V", positive=True),
     )
@@ -1315,7 +1319,8 @@ def design_point(
     p_nom = two_mass_model(mech, study.friction_nominal)
     ctl, rules = study.controller, study.design
     kf = design_kalman(p_nom, study.T, process_noise_torque=ctl.kalman_process_noise,
-                       measurement_noise=ctl.kalman_measurement_noise) if ctl.kalman else None
+                       measurement_noise=ctl.kalman_measurement_noise,
+                       disturbance_noise=ctl.kalman_disturbance_noise) if ctl.kalman else None
     j_hat = mech.inertia
     lam = choose_lambda(p_nom, study.T, k_flex=rules.k_flex, lambda_T_max=rules.lambda_T_max,
                         override=rules.lam)

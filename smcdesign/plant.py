@@ -237,6 +237,28 @@ class PlantModel:
             x[4] = slide_position
         return x
 
+    def _operating_point(self, x0: ArrayLike | None, u0: float) -> FloatArray:
+        x0v = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).ravel()
+        if x0v.size != self.nx:
+            raise ValueError(f"x0 must have {self.nx} entries {self.states}, got {x0v.size}")
+        bad = np.flatnonzero(~np.isfinite(x0v))
+        if bad.size:
+            raise ValueError(f"x0[{bad[0]}] ({self.states[bad[0]]}) is not finite")
+        if not math.isfinite(float(u0)):
+            raise ValueError(f"u0 must be a finite torque [N·m], got {_fmt(u0)}")
+        return x0v
+
+    def state_jacobian(self, x0: ArrayLike | None = None, u0: float = 0.0) -> FloatArray:
+        """∂f/∂x at ``(x0, u0)`` (default: rest at 0) as a numpy array, from CasADi.
+
+        At rest this is the presliding linearisation (see :meth:`linearize`).
+        """
+        x0v = self._operating_point(x0, u0)
+        xs = ca.SX.sym("x", self.nx)
+        us = ca.SX.sym("u")
+        jac = ca.Function("A", [xs, us], [ca.jacobian(self.f(xs, us), xs)])
+        return np.array(jac(x0v, float(u0)), dtype=float)
+
     def linearize(
         self, x0: ArrayLike | None = None, u0: float = 0.0, *, friction: str = "presliding"
     ) -> Any:
@@ -263,18 +285,11 @@ class PlantModel:
         """
         import control
 
-        x0v = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).ravel()
-        if x0v.size != self.nx:
-            raise ValueError(f"x0 must have {self.nx} entries {self.states}, got {x0v.size}")
-        bad = np.flatnonzero(~np.isfinite(x0v))
-        if bad.size:
-            raise ValueError(f"x0[{bad[0]}] ({self.states[bad[0]]}) is not finite")
-        if not math.isfinite(float(u0)):
-            raise ValueError(f"u0 must be a finite torque [N·m], got {_fmt(u0)}")
+        x0v = self._operating_point(x0, u0)
+        A = self.state_jacobian(x0v, u0)
         xs = ca.SX.sym("x", self.nx)
         us = ca.SX.sym("u")
         fx = self.f(xs, us)
-        A = np.asarray(ca.Function("A", [xs, us], [ca.jacobian(fx, xs)])(x0v, u0))
         B = np.asarray(ca.Function("B", [xs, us], [ca.jacobian(fx, us)])(x0v, u0))
         hx = self.h(xs)[0:2]
         C = np.asarray(ca.Function("C", [xs], [ca.jacobian(hx, xs)])(x0v))

@@ -23,9 +23,7 @@ __all__ = [
 
 
 def _fig(nrows: int = 1, height: float = 3.2) -> tuple[Any, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
+    # no matplotlib.use(): the caller's backend (inline in Jupyter, Agg headless) is kept
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(nrows, 1, figsize=(6.4, height * nrows), sharex=nrows > 1,

@@ -9,6 +9,7 @@ gain measured on the sine test, and 2K; nothing else differs between the control
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -33,6 +34,11 @@ STEP_TIME = 0.05
 #: Boundary layer of the extra (non-paper) variant [rad/s of ė + 2λe + λ²∫e]: 0.05 rad/s is
 #: 40 µm/s of slide, ~10x the velocity noise of the Kalman estimate.
 BOUNDARY_LAYER = 0.05
+#: Kalman disturbance-state random walk of the extra ``*ds*`` rows [N·m per sample]:
+#: 0.5 N·m/s, the rate at which F − F̂ changes at a velocity reversal.
+DISTURBANCE_NOISE = 1e-4
+#: Extra slide payload of the robustness rows [kg] (+17 % slide mass, flexure 126 -> 116 Hz).
+PAYLOAD = 2.0
 
 
 @dataclass(frozen=True)
@@ -136,6 +142,21 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     runs["vgsmcbl_sine_1um_2hz"] = tb.run(bl, sine, SINE_DURATION)
     runs["vgsmcbl_step_1um"] = tb.run(bl, steps["1um"], STEP_DURATION)
     info["boundary_layer_rad_per_s"] = BOUNDARY_LAYER
+    # not in the paper: a larger amplitude, and the estimator without a disturbance state
+    big = Sine(5e-6, 2.0)
+    runs["vgsmc_sine_5um_2hz"] = tb.run(vg, big, SINE_DURATION)
+    runs["smc_sine_5um_2hz"] = tb.run(smc, big, SINE_DURATION)
+    vg_ds = tb.smc(gain="variable", disturbance_noise=DISTURBANCE_NOISE, name="vgsmcds")
+    runs["vgsmcds_sine_1um_2hz"] = tb.run(vg_ds, sine, SINE_DURATION)
+    K_ds = float(np.mean(runs["vgsmcds_sine_1um_2hz"].signals["K"]))
+    info["K_fixed_disturbance_state_V"] = K_ds
+    smc_ds = tb.smc(gain="fixed", K=K_ds, disturbance_noise=DISTURBANCE_NOISE, name="smcds")
+    runs["smcds_sine_1um_2hz"] = tb.run(smc_ds, sine, SINE_DURATION)
+    # not in the paper: the same controllers on a rig whose slide carries 2 kg more
+    heavy = dataclasses.replace(tb, mech=dataclasses.replace(tb.mech, m2=tb.mech.m2 + PAYLOAD))
+    runs["vgsmc_sine_1um_2hz_payload"] = heavy.run(vg, sine, SINE_DURATION)
+    runs["smc_sine_1um_2hz_payload"] = heavy.run(smc, sine, SINE_DURATION)
+    info["payload_kg"] = PAYLOAD
     return runs, info
 
 
@@ -365,13 +386,19 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         "smc2x": f"conventional, K = {2 * info['K_fixed_V']:.3f} V",
         "vgsmc_literal": "variable gain, eq. (15) as printed",
         "vgsmcbl": f"variable gain + boundary layer φ = {BOUNDARY_LAYER:g} rad/s",
+        "vgsmcds": "variable gain, Kalman with disturbance state",
+        "smcds": "conventional, Kalman with disturbance state",
     }
     for name, res in runs.items():
         s = res.signals
         t = res.t[:-1]
         ctrl = name.rsplit("_sine", 1)[0].rsplit("_step", 1)[0]
         title = titles.get(ctrl, ctrl)
+        if name.endswith("_payload"):
+            title = f"{title}, slide +{info['payload_kg']:g} kg"
         if "sine" in name:
+            if "5um" in name:
+                title = f"{title} (5 µm)"
             fig_paths[f"{name}_track"] = save(plots.tracking_figure(
                 t, s["r"], s["y"], f"{title}: 1 µm, 2 Hz sine"), f"{name}_tracking.png")
             fig_paths[f"{name}_volts"] = save(plots.voltage_figure(
@@ -523,6 +550,20 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
         f"{ex['ideal_step_overshoot_pct']['K0']:.1f} % at K = 0), so it is a property of the "
         "surface with its integral term, not of the rig. The paper's Figs. 7–8 may have "
         "used a smoothed command or a reset integral; it does not say.",
+        "",
+        "## Beyond the paper: estimator and robustness",
+        "",
+        "The paper estimates θ and θ̇ with a Kalman filter; ours models the friction error "
+        "as white torque noise. An alternative gives the filter an input-disturbance state "
+        "(a random walk), so that θ̂̈ follows the true acceleration and K = |u − Ĵθ̂̈ − F̂| "
+        "measures J̃θ̈ + F̃ directly. Rows `vgsmcds`/`smcds` repeat the sine test with it "
+        f"(conventional K = {ex['K_fixed_disturbance_state_V']:.4f} V, the mean of that "
+        "variable gain; both controllers always share the estimator). Rows `*_5um_*` repeat "
+        f"the sine at 5 µm. Rows `*_payload` run the same controllers on a rig whose slide "
+        f"carries {ex['payload_kg']:g} kg more: the Kalman model's flexure mode (ζ = 0.002) "
+        "is then mistuned, and the rms error shows how fragile a model-based estimate of a "
+        "lightly damped mode is. On our tests the disturbance state was no better with "
+        "identified friction and less robust to payload, so it is not the default.",
         "",
         "## Beyond the paper: boundary layer",
         "",

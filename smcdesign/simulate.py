@@ -1,21 +1,56 @@
 """Sampled-data simulation engine.
 
-Inputs are held (ZOH) over each sample period T; between samples the plant is integrated by a
-fixed-step scheme built symbolically and compiled with CasADi (substepped classic RK4 by
-default), and the whole run is one call of a ``mapaccum`` over the steps, with no Python loop
-per sample. The default number of substeps comes from a measured error study against a
-tight Radau reference (``tests/test_simulate.py``; benchmark ``benchmarks/bench_sim.py``):
+Inputs are held (ZOH) over each sample period T; between samples the plant is integrated by
+substepped classic RK4 built symbolically in CasADi, and the whole run is one call of a
+``mapaccum`` over the samples, with no Python loop per sample (optionally compiled to C,
+``Simulator(jit=True)``).
 
-* reduced-order model, T = 200 µs: the stiffest mode is the presliding/LuGre pole pair
-  (≈ 100 Hz for the testbed set), 4 RK4 substeps give < 1e-3 nm slide-position error;
-* two-mass model: the nut mode (≈ 1.9 kHz, |λ| ≈ 1.2e4 rad/s) needs h·|λ| ≲ 0.3 for
-  sub-0.1 nm error, i.e. 16 substeps of 12.5 µs.
+Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
+
+* accuracy of the oscillatory modes, h·ρ <= 0.3 with ρ the largest eigenvalue modulus at
+  rest (presliding pole pair ≈ 670 rad/s for the reduced model, nut mode ≈ 1.2e4 rad/s for
+  the two-mass model); at least 4;
+* stability of the sliding bristle mode, whose rate σ0|ω|/g(ω) grows with the speed:
+  h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to 2.785), ω_max the steady speed at the largest
+  torque. :func:`default_substeps` uses the actuator limit (K_u·u_max = 1 N·m: 245 rad/s,
+  3.5e5 1/s, n = 35 at 5 kHz for the testbed set); :class:`Simulator` uses by default the
+  largest torque of each run (n = 4 for the reduced, 9 for the two-mass model below ≈ 0.1 N·m).
+  Past the limit the result is wrong while finite (a 4-substep run at full torque is off by
+  millimetres), so :func:`check_substeps` warns (:class:`SubstepWarning`) after each run.
+
+Velocity reversals. At ω = 0 the LuGre model has a kink (|v| and the direction-dependent
+terms) and near it the Stribeck curve is crossed in vs/|ω̇| (≈ 15 µs at 0.06 N·m), less than a
+substep: plain RK4 loses its order there and the error of each reversal accumulates as drift
+(plain, former default of 4 substeps: 3.2 nm after 1 s of a ±0.06 N·m, 20 Hz sine; 6.3 nm after
+1 s of a ±0.1 N·m, 10 Hz square wave). By default the samples near zero speed are therefore
+refined (:func:`refined_step`): 2^L times more substeps so that h·|ω̇| <= 0.5 vs, each split at
+the predicted zero crossing; only those samples pay (0.6 % of them in the stick-slip case of
+``benchmarks/bench_sim.py``).
+
+Measured error of the slide position with the defaults, against a Radau reference of the same
+ZOH problem (rtol 1e-11 per sample; ``tests/test_simulate.py``, testbed-like friction set,
+T = 200 µs; the 1 s runs are the ``slow`` tests):
+
+=======================================  ===============  ===============
+case                                     reduced [nm]     two-mass [nm]
+=======================================  ===============  ===============
+0.01 N·m step, presliding, 0.1 s         8.2e-6           6.8e-6
+0.05 N·m step, breakaway, 0.1 s          6.5e-6           1.9e-5
+±0.06 N·m sine 20 Hz, 0.1 s / 1 s        3.7e-5 / 4.3e-4  7.9e-5 / 1.6e-4
+±0.1 N·m square 10 Hz, 0.1 s / 1 s       5.0e-5 / 2.0e-4  7.7e-4 / 3.8e-3
+-1 N·m (actuator limit), 0.1 s           8.2e-8           3.0e-6
+=======================================  ===============  ===============
+
+all below the 0.1 nm requirement. ``benchmarks/bench_sim.py`` compares the run time with a
+solve_ivp loop at equal accuracy.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import os
+import tempfile
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -119,8 +154,7 @@ def max_steady_speed(model: PlantModel, torque: float | None = None) -> float:
 
 def _oscillatory_rate(model: PlantModel) -> float:
     """Largest eigenvalue modulus [1/s] of the linearisation at rest with presliding friction."""
-    lin = model.linearize(friction="presliding")
-    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(lin.A)))))
+    return float(np.max(np.abs(np.linalg.eigvals(model.state_jacobian()))))
 
 
 def _substeps_rule(model: PlantModel, T: float, rho: float, w_pos: float, w_neg: float) -> int:
@@ -225,6 +259,32 @@ def _drive_inertia(model: PlantModel) -> float:
     return model.mech.j_rot if model.name == "two_mass" else model.mech.inertia
 
 
+def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: Any, u: Any) -> Any:
+    """SX expression of the refinement level of a sample (-1: plain base step)."""
+    fp = model.friction
+    iw = model.states.index("omega")
+    vs_min = min(fp.vs, fp.vs_negative)
+    vs_max = max(fp.vs, fp.vs_negative)
+    a = ca.fabs(model.f(x, u)[iw])
+    w = ca.fabs(x[iw])
+    need = T * a / (_REFINE_C * vs_min * substeps)
+    level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
+    crossing = ca.logic_and(w < 3.0 * a * T, a * T > 1e-3 * vs_min)
+    zone = ca.logic_and(w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, crossing))
+    return ca.if_else(zone, level, -1.0)
+
+
+def _refine_switch(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
+    """``(index, x, u) -> x_next``: base plain step for index < 0, else the split step of
+    ``substeps · 2^index`` substeps (only the selected branch is evaluated)."""
+    iw = model.states.index("omega")
+    coarse = _cached_step(model.f, model.nx, T, substeps, None)
+    fine = [
+        _cached_step(model.f, model.nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)
+    ]
+    return ca.Function.conditional("refine", fine, coarse)
+
+
 def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
     """ZOH step ``(x, u) -> x_next`` with substeps refined near velocity reversals (MX Function).
 
@@ -232,32 +292,66 @@ def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.
     |ω| < 10 vs + 2 |ω̇| T where the Stribeck curve and the kink of the LuGre model at ω = 0
     are met, and when the speed changes quickly there (|ω̇| T > 0.5 vs · substeps) or may
     cross zero within the sample (|ω| < 3 |ω̇| T, unless |ω̇| T < 1e-3 vs: at rest), it is
-    ``substeps · 2^L`` substeps split
-    at the zero crossings (:func:`rk4_step` with ``kink_index``), with the smallest
-    L <= ``levels`` such that h |ω̇| <= 0.5 vs. ω̇ is evaluated at the sample start. Only the
-    selected branch is evaluated.
+    ``substeps · 2^L`` substeps split at the zero crossings (:func:`rk4_step` with
+    ``kink_index``), with the smallest L <= ``levels`` such that h |ω̇| <= 0.5 vs. ω̇ is
+    evaluated at the sample start; only the selected branch is evaluated.
     """
-    fp = model.friction
-    iw = model.states.index("omega")
-    nx = model.nx
-    vs_min = min(fp.vs, fp.vs_negative)
-    vs_max = max(fp.vs, fp.vs_negative)
-    coarse = _cached_step(model.f, nx, T, substeps, None)
-    fine = [_cached_step(model.f, nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)]
-    xs = ca.SX.sym("x", nx)
+    xs = ca.SX.sym("x", model.nx)
     us = ca.SX.sym("u", 1)
-    a = ca.fabs(model.f(xs, us)[iw])
-    w = ca.fabs(xs[iw])
-    need = T * a / (_REFINE_C * vs_min * substeps)
-    level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
-    crossing = ca.logic_and(w < 3.0 * a * T, a * T > 1e-3 * vs_min)
-    zone = ca.logic_and(w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, crossing))
-    select = ca.Function("select", [xs, us], [ca.if_else(zone, level, -1.0)])
-    switch = ca.Function.conditional("refine", fine, coarse)
-    x = ca.MX.sym("x", nx)
+    select = ca.Function("select", [xs, us], [_refine_index(model, T, substeps, levels, xs, us)])
+    switch = _refine_switch(model, T, substeps, levels)
+    x = ca.MX.sym("x", model.nx)
     u = ca.MX.sym("u", 1)
-    return ca.Function("zoh_step_refined", [x, u], [switch(select(x, u), x, u)], ["x", "u"],
-                       ["xf"])
+    return ca.Function(
+        "zoh_step_refined", [x, u], [switch(select(x, u), x, u)], ["x", "u"], ["xf"]
+    )
+
+
+def _per_sample(
+    model: PlantModel, T: float, substeps: int, levels: int | None, jit: bool
+) -> ca.Function:
+    """``(x, u) -> (x_next, h(x))`` for one sample, with as few function calls as possible:
+    one SX function without refinement; with it, an SX selector (that also evaluates h) and
+    the switch. With ``jit`` the whole is compiled to C."""
+    xs = ca.SX.sym("x", model.nx)
+    us = ca.SX.sym("u", 1)
+    if levels is None:
+        step = _cached_step(model.f, model.nx, T, substeps, None)
+        fn = ca.Function("zoh_step_y", [xs, us], [step(xs, us), model.h(xs)], ["x", "u"],
+                         ["xf", "y"])
+        if not jit:
+            return fn
+        x: Any = ca.MX.sym("x", model.nx)
+        u: Any = ca.MX.sym("u", 1)
+        outs = fn.call([x, u])
+    else:
+        sel_h = ca.Function(
+            "select_y", [xs, us],
+            [_refine_index(model, T, substeps, levels, xs, us), model.h(xs)],
+        )
+        switch = _refine_switch(model, T, substeps, levels)
+        x = ca.MX.sym("x", model.nx)
+        u = ca.MX.sym("u", 1)
+        idx, y = sel_h(x, u)
+        outs = [switch(idx, x, u), y]
+    opts: dict[str, Any] = {}
+    if jit:
+        opts = {
+            "jit": True,
+            "compiler": "shell",
+            "jit_cleanup": True,
+            "jit_temp_suffix": True,
+            "jit_options": {"flags": ["-O2"], "directory": _jit_directory(), "verbose": False},
+        }
+        try:
+            return ca.Function("zoh_step_y_jit", [x, u], outs, ["x", "u"], ["xf", "y"], opts)
+        except RuntimeError as exc:  # no working C compiler
+            warnings.warn(
+                f"JIT compilation failed, using CasADi's virtual machine instead ({exc})",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+    return ca.Function("zoh_step_y", [x, u], outs, ["x", "u"], ["xf", "y"])
 
 
 def _refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
@@ -390,18 +484,15 @@ def check_substeps(
         )
 
 
-@lru_cache(maxsize=32)
-def _compiled_run(step: ca.Function, n: int) -> ca.Function:
-    return step.mapaccum("run", n)
+_JIT_DIR: list[str] = []
 
 
-@lru_cache(maxsize=32)
-def _compiled_run_with_output(step: ca.Function, h: ca.Function, n: int) -> ca.Function:
-    """N ZOH steps that also return h(x_k), k = 0..N−1, in the same compiled loop."""
-    x = ca.MX.sym("x", step.size1_in(0))
-    u = ca.MX.sym("u", step.size1_in(1))
-    fused = ca.Function("zoh_step_y", [x, u], [step(x, u), h(x)], ["x", "u"], ["xf", "y"])
-    return fused.mapaccum("run", n, [0], [0])
+def _jit_directory() -> str:
+    """One private temporary folder per process for the generated C files (CasADi removes the
+    files when the compiled functions are released)."""
+    if not _JIT_DIR:
+        _JIT_DIR.append(tempfile.mkdtemp(prefix="smcdesign-jit-"))
+    return _JIT_DIR[0] + os.sep
 
 
 class Simulator:
@@ -422,6 +513,11 @@ class Simulator:
     refine : bool
         Refine the substeps near velocity reversals (:func:`refined_step`; default). With
         ``False`` every sample is plain RK4 with the base count, as :attr:`step`.
+    jit : bool
+        Compile the per-sample step to C with the system C compiler (CasADi "shell"
+        compiler, ``-O2``) the first time each configuration runs: about 3x faster runs for
+        a one-off cost of 1-3 s. Falls back, with a warning, to CasADi's virtual machine if
+        no compiler works. Default ``False``.
 
     Attributes
     ----------
@@ -449,6 +545,7 @@ class Simulator:
         substeps: int | None = None,
         *,
         refine: bool = True,
+        jit: bool = False,
     ):
         if not isinstance(model, PlantModel):
             raise TypeError(f"model must be a PlantModel, got {type(model).__name__}")
@@ -458,11 +555,13 @@ class Simulator:
             or substeps < 1
         ):
             raise ValueError(f"substeps must be an integer >= 1, got {_fmt(substeps)}")
-        if not isinstance(refine, bool):
-            raise ValueError(f"refine must be True or False, got {_fmt(refine)}")
+        for name, flag in (("refine", refine), ("jit", jit)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name} must be True or False, got {_fmt(flag)}")
         self.model: PlantModel = model
         self.T: float = T
         self.refine: bool = refine
+        self.jit: bool = jit
         self._auto = substeps is None
         self._rho = _oscillatory_rate(model) if self._auto else math.nan
         if substeps is None:
@@ -470,7 +569,8 @@ class Simulator:
             substeps = _substeps_rule(model, T, self._rho, w_pos, w_neg)
         self.substeps: int = int(substeps)
         self.step: ca.Function = _cached_step(model.f, model.nx, T, self.substeps, None)
-        self._refined: dict[tuple[int, int], ca.Function] = {}
+        self._per_sample: dict[tuple[int, int | None], ca.Function] = {}
+        self._runs: dict[tuple[int, int | None], dict[int, ca.Function]] = {}
 
     def substeps_for(self, u: ArrayLike, x0: ArrayLike | None = None) -> int:
         """Base substeps a run of torque ``u`` [N·m] from ``x0`` uses (see class docstring)."""
@@ -483,17 +583,32 @@ class Simulator:
         w0 = abs(float(xs[self.model.states.index("omega")]))
         return _substeps_rule(self.model, self.T, self._rho, max(w_pos, w0), max(w_neg, w0))
 
+    def _levels(self, n: int, u: FloatArray) -> int | None:
+        if not self.refine:
+            return None
+        u_top = float(np.max(np.abs(u))) if u.size else 0.0
+        return _refine_levels(self.model, self.T, n, u_top)
+
     def step_function(self, u: ArrayLike, x0: ArrayLike | None = None) -> ca.Function:
         """The ZOH step ``(x, u) -> x_next`` a run of torque ``u`` from ``x0`` uses."""
-        n = self.substeps_for(u, x0)
-        if not self.refine:
-            return _cached_step(self.model.f, self.model.nx, self.T, n, None)
         uu = np.asarray(u, dtype=float)
-        u_top = float(np.max(np.abs(uu))) if uu.size else 0.0
-        key = (n, _refine_levels(self.model, self.T, n, u_top))
-        if key not in self._refined:
-            self._refined[key] = refined_step(self.model, self.T, *key)
-        return self._refined[key]
+        n = self.substeps_for(uu, x0)
+        levels = self._levels(n, uu)
+        if levels is None:
+            return _cached_step(self.model.f, self.model.nx, self.T, n, None)
+        return refined_step(self.model, self.T, n, levels)
+
+    def _run_function(self, n: int, levels: int | None, n_samples: int) -> ca.Function:
+        key = (n, levels)
+        if key not in self._per_sample:
+            self._per_sample[key] = _per_sample(self.model, self.T, n, levels, self.jit)
+            self._runs[key] = {}
+        runs = self._runs[key]
+        if n_samples not in runs:
+            if len(runs) >= 8:
+                runs.pop(next(iter(runs)))
+            runs[n_samples] = self._per_sample[key].mapaccum("run", n_samples, [0], [0])
+        return runs[n_samples]
 
     def simulate(
         self, u: ArrayLike, x0: ArrayLike | None = None, *, t0: float = 0.0
@@ -526,7 +641,7 @@ class Simulator:
         xs = self._x0(x0)
         n = uu.size
         substeps = self.substeps_for(uu, xs)
-        run = _compiled_run_with_output(self.step_function(uu, xs), self.model.h, n)
+        run = self._run_function(substeps, self._levels(substeps, uu), n)
         xf, yk = run(xs, uu[None, :])
         x = np.vstack([xs, np.asarray(xf).T])
         t = float(t0) + self.T * np.arange(n + 1)

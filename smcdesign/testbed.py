@@ -91,13 +91,17 @@ class ControllerDesign:
         Kalman process noise [N·m].
     kalman_measurement_noise : float
         Kalman measurement noise [m].
+    kalman_disturbance_noise : float
+        Random-walk increment of the Kalman filter's input-disturbance state [N·m per
+        sample]; 0 = no disturbance state (see :func:`~smcdesign.controllers.design_kalman`).
     """
 
     lam: float = 150.0
     eta: float = 0.01
     phi: float = 0.0
-    kalman_process_noise: float = 5e-3
+    kalman_process_noise: float = 1e-3
     kalman_measurement_noise: float = 1e-9
+    kalman_disturbance_noise: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -106,7 +110,7 @@ class ControllerDesign:
                 raise ValueError(f"{f.name} must be a finite number, got {v!r}")
         if self.lam <= 0:
             raise ValueError(f"lam must be > 0 [1/s], got {self.lam!r}")
-        for name in ("eta", "phi"):
+        for name in ("eta", "phi", "kalman_disturbance_noise"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("kalman_process_noise", "kalman_measurement_noise"):
@@ -207,14 +211,21 @@ class Testbed:
     def smc(self, *, gain: str = "variable", pairing: str = "causal", K: float = 0.0,
             eta: float | None = None, phi: float | None = None, lam: float | None = None,
             kalman: bool = True, K_max: float | None = None,
+            disturbance_noise: float | None = None,
             name: str | None = None) -> SlidingModeController:
-        """A sliding mode controller built from nominal values and the design."""
+        """A sliding mode controller built from nominal values and the design.
+
+        ``disturbance_noise`` [N·m per sample] overrides the design's Kalman disturbance
+        state (0 = none: the filter treats the friction error as white process noise).
+        """
         d = self.design
         kf = None
         if kalman:
+            dn = d.kalman_disturbance_noise if disturbance_noise is None else disturbance_noise
             kf = design_kalman(self.nominal_plant(), self.T,
                                process_noise_torque=d.kalman_process_noise,
-                               measurement_noise=d.kalman_measurement_noise)
+                               measurement_noise=d.kalman_measurement_noise,
+                               disturbance_noise=dn if dn > 0 else None)
         params = SMCParams(
             lam=d.lam if lam is None else lam,
             j_hat=self.j_hat,

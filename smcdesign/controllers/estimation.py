@@ -108,6 +108,7 @@ def design_kalman(
     *,
     process_noise_torque: float = 5e-3,
     measurement_noise: float = 2e-9,
+    disturbance_noise: float | None = None,
 ) -> KalmanEstimator:
     """Design a steady-state Kalman filter for a plant's frictionless linear model.
 
@@ -123,6 +124,13 @@ def design_kalman(
     measurement_noise : float
         Standard deviation of the slide measurement [m] (interferometer noise and
         quantization q/√12).
+    disturbance_noise : float, optional
+        When given, the model is augmented with an input-torque disturbance state ``d``
+        (a random walk whose increment per sample has this standard deviation [N·m]), so
+        the filter estimates the unmodelled torque (friction error, inertia error) instead
+        of treating it as white noise. The disturbance enters like the input: the plant is
+        driven by u − d. With it, θ̂̈ follows the true acceleration, and the variable gain
+        K = |u − Ĵθ̂̈ − F̂| sees the friction error the paper's eq. (13) is about.
 
     Returns
     -------
@@ -135,11 +143,26 @@ def design_kalman(
     A = np.asarray(sysd.A)
     B = np.asarray(sysd.B)
     C = np.asarray(sysd.C)
-    G = B
-    QN = np.array([[process_noise_torque**2]])
+    states = tuple(lin.state_labels)
+    if process_noise_torque <= 0 or measurement_noise <= 0:
+        raise ValueError(
+            f"noise levels must be > 0: process_noise_torque={process_noise_torque!r} N·m, "
+            f"measurement_noise={measurement_noise!r} m"
+        )
+    if disturbance_noise is None:
+        G = B
+        QN = np.array([[process_noise_torque**2]])
+    else:
+        if not disturbance_noise > 0:
+            raise ValueError(f"disturbance_noise must be > 0 [N·m], got {disturbance_noise!r}")
+        n = A.shape[0]
+        A = np.block([[A, -B], [np.zeros((1, n)), np.ones((1, 1))]])
+        B = np.vstack([B, [[0.0]]])
+        C = np.hstack([C, [[0.0]]])
+        G = np.block([[B[:n], np.zeros((n, 1))], [np.zeros((1, 1)), np.ones((1, 1))]])
+        QN = np.diag([process_noise_torque**2, disturbance_noise**2])
+        states = states + ("d",)
     RN = np.array([[measurement_noise**2]])
     L, _, _ = control.dlqe(A, G, C, QN, RN)
     L = np.linalg.solve(A, L)  # dlqe gives the predictor gain A·M; the corrector needs M
-    return KalmanEstimator(
-        A=A, B=B, C=C, L=np.asarray(L), T=float(T), states=tuple(lin.state_labels)
-    )
+    return KalmanEstimator(A=A, B=B, C=C, L=np.asarray(L), T=float(T), states=states)
