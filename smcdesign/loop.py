@@ -15,6 +15,7 @@ The whole run is one ``mapaccum`` over N steps: no Python code runs per sample o
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -23,7 +24,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign.controllers.base import DiscreteController
+from smcdesign.controllers.base import DiscreteController, check_choice_int
 from smcdesign.plant import PlantModel
 from smcdesign.simulate import SimResult, check_finite, default_substeps, rk4_step
 
@@ -57,16 +58,17 @@ class Instruments:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        def real(v: object) -> bool:
+            return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
         for name, unit in (("quantization", "m"), ("noise_std", "m")):
             val = getattr(self, name)
-            if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= 0):
+            if not (real(val) and math.isfinite(val) and val >= 0):
                 raise ValueError(f"{name} must be finite and >= 0 [{unit}], got {val!r}")
-        if self.delay not in (0, 1):
-            raise ValueError(f"delay must be 0 or 1 samples, got {self.delay!r}")
-        if not (isinstance(self.u_max, (int, float)) and math.isfinite(self.u_max)
-                and self.u_max > 0):
+        check_choice_int("delay", self.delay, (0, 1))
+        if not (real(self.u_max) and math.isfinite(self.u_max) and self.u_max > 0):
             raise ValueError(f"u_max must be finite and > 0 [V], got {self.u_max!r}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+        if not isinstance(self.seed, numbers.Integral) or isinstance(self.seed, (bool, np.bool_)):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
 

@@ -37,3 +37,18 @@ def test_disturbance_noise_must_be_positive() -> None:
     plant = two_mass_model(BallScrewParams(), FRICTION)
     with pytest.raises(ValueError, match="disturbance_noise"):
         design_kalman(plant, 2e-4, disturbance_noise=-1.0)
+
+
+def test_numpy_integers_accepted_and_bools_rejected() -> None:
+    from smcdesign.controllers import SMCParams
+    from smcdesign.loop import Instruments
+
+    p = SMCParams(lam=np.int64(150), j_hat=1e-4, k_u=0.1, lead=1e-3, delay=np.int64(1))
+    assert p.delay == 1 and isinstance(p.delay, int)
+    assert Instruments(seed=np.int64(3)).seed == 3
+    with pytest.raises(ValueError, match="delay"):
+        Instruments(delay=True)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="quantization"):
+        Instruments(quantization=True)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="delay"):
+        SMCParams(lam=1.0, j_hat=1e-4, k_u=0.1, lead=1e-3, delay=True)  # type: ignore[arg-type]

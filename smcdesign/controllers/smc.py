@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from smcdesign.controllers.base import DiscreteController, check_gain
+from smcdesign.controllers.base import DiscreteController, check_choice_int, check_gain
 from smcdesign.controllers.estimation import KalmanEstimator, lugre_observer_update
 from smcdesign.friction import LuGreParams
 
@@ -130,8 +130,7 @@ class SMCParams:
             raise ValueError(f"gain must be 'fixed' or 'variable', got {self.gain!r}")
         if self.pairing not in ("causal", "literal"):
             raise ValueError(f"pairing must be 'causal' or 'literal', got {self.pairing!r}")
-        if self.delay not in (0, 1):
-            raise ValueError(f"delay must be 0 or 1 samples, got {self.delay!r}")
+        object.__setattr__(self, "delay", check_choice_int("delay", self.delay, (0, 1)))
         if self.kalman is not None:
             if not isinstance(self.kalman, KalmanEstimator):
                 raise ValueError(
