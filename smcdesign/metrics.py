@@ -261,7 +261,9 @@ def tracking_lag(
     y : array_like
         Output in m (rad), same length as ``t``.
     max_lag : float, optional
-        Largest lag magnitude searched, in s. Default: half the record duration.
+        Largest lag magnitude searched, in s. Default: a tenth of the record duration
+        (long lags overlap few samples, and for a periodic reference a lag of one period
+        can correlate as well as the true one).
     peak_tolerance : float, default 1e-3
         Tolerance on the (dimensionless) correlation coefficient for treating a peak as equal
         to the global maximum. Must be >= 0.
@@ -281,7 +283,7 @@ def tracking_lag(
     n = tt.size
     dt, (x, z) = _uniform(tt, x0, z0)
     if max_lag is None:
-        kmax = n // 2
+        kmax = n // 10
     else:
         ml = _positive("max_lag", max_lag, "s")
         kmax = int(math.floor(ml / dt * (1.0 + 1e-12)))
@@ -777,7 +779,7 @@ def tracking_metrics(
     hf_cutoff_hz : float, optional
         Cutoff for ``hf_power_share`` in Hz; NaN when not given.
     max_lag : float, optional
-        Largest lag searched by ``tracking_lag`` in s (default: half the record).
+        Largest lag searched by ``tracking_lag`` in s (default: a tenth of the record).
 
     Returns
     -------

@@ -531,3 +531,18 @@ def test_tracking_metrics_validation() -> None:
         TrackingMetrics(**{**good, "u_min_V": 2.0})
     with pytest.raises(ValueError, match=r"unknown keys \['rms_nm'\]"):
         TrackingMetrics.from_dict({**good, "rms_nm": 1.0})
+
+
+def test_tracking_lag_of_a_two_period_sine_is_not_a_full_period() -> None:
+    """Regression: over 1 s of a 2 Hz sine whose start carries a decaying 40 Hz ripple (a
+    controller's start-up transient), searching lags up to half the record found one
+    period (0.5 s) instead of the 0.2 ms delay; the default search is a tenth of it."""
+    from smcdesign.metrics import tracking_lag
+
+    t = np.arange(5000) * 2e-4
+    r = 1e-6 * np.sin(2 * np.pi * 2.0 * t)
+    ripple = 3e-7 * np.exp(-t / 0.2) * np.sin(2 * np.pi * 40.0 * t)
+    y = 1e-6 * np.sin(2 * np.pi * 2.0 * (t - 2e-4)) + ripple
+    assert tracking_lag(t, r, y, max_lag=0.5) == pytest.approx(0.5, abs=1e-3)  # the trap
+    # 0.2 ms: the ripple biases the correlation peak by less than one sample (0.2 ms)
+    assert abs(tracking_lag(t, r, y) - 2e-4) < 2e-4
