@@ -9,7 +9,8 @@ against a tight reference (Radau, rtol = 1e-12, per sample, plain numpy right-ha
 The solve_ivp baseline uses the same plain-numpy right-hand side and, among a ladder of
 methods and tolerances, the fastest configuration whose slide-position error is no larger
 than the engine's ("equal accuracy"). Everything runs in this one process; the engine time
-is the best of 5 warm runs (the one-off build is printed separately).
+is the best of 5 warm runs (the one-off build is printed separately). The engine is run as
+users get it (CasADi virtual machine) and, for information, compiled to C (``jit=True``).
 
 Run:  .venv/bin/python benchmarks/bench_sim.py
 """
@@ -107,6 +108,9 @@ def main() -> None:
             print(f"  {method:6s} {rtol:.0e}: {dt:6.2f} s  {err * 1e9:.3e} nm"
                   f"{'  <= engine error' if ok else ''}")
             if ok:
+                t0 = time.perf_counter()
+                solve_ivp_loop(u, method, rtol)  # time it twice, keep the faster
+                dt = min(dt, time.perf_counter() - t0)
                 if best is None or dt < best[0]:
                     best = (dt, method, rtol, err)
                 break  # tighter tolerances of this method are only slower
@@ -118,6 +122,21 @@ def main() -> None:
           f"{err * 1e9:.3e} nm; engine {t_engine * 1e3:.2f} ms, error {err_engine * 1e9:.3e} nm")
     print(f"speed-up (warm engine): {dt / t_engine:.0f}x; including the engine's one-off "
           f"build: {dt / t_first:.0f}x")
+
+    # optional: the same engine compiled to C (Simulator(jit=True))
+    t0 = time.perf_counter()
+    sim_jit = Simulator(model, T, jit=True)
+    res_jit = sim_jit.simulate(u)
+    t_compile = time.perf_counter() - t0
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        res_jit = sim_jit.simulate(u)
+        times.append(time.perf_counter() - t0)
+    t_jit = min(times)
+    err_jit = float(np.max(np.abs(res_jit.slide_position - ref)))
+    print(f"engine with jit=True: compile + first run {t_compile:.1f} s; "
+          f"warm {t_jit * 1e3:.2f} ms; error {err_jit * 1e9:.3e} nm; speed-up {dt / t_jit:.0f}x")
 
 
 if __name__ == "__main__":

@@ -81,6 +81,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+
 def _fmt(value: Any) -> str:
     """repr of a value for messages; numpy scalars print as plain Python numbers."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):

@@ -16,7 +16,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from smcdesign.plant import BallScrewParams, reduced_order_model, two_mass_model
+from smcdesign.plant import BallScrewParams, two_mass_model
 from smcdesign.simulate import (
     NonFiniteStateError,
     SimResult,
