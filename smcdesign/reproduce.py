@@ -423,6 +423,22 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     return result
 
 
+#: Which of our figures reproduces which of the paper's.
+PAPER_FIGURES = {
+    "vgsmc_sine_1um_2hz_track": "Fig. 4 (proposed, 1 µm 2 Hz tracking)",
+    "vgsmc_sine_1um_2hz_volts": "Fig. 5 (proposed, control voltage)",
+    "vgsmc_sine_1um_2hz_K": "Fig. 6 (variable switching gain)",
+    "vgsmc_step_1um_step": "Fig. 7 (proposed, 1 µm step)",
+    "vgsmc_step_2p5um_step": "Fig. 8 (proposed, 2.5 µm step)",
+    "smc_sine_1um_2hz_track": "Fig. 9 (conventional, 1 µm 2 Hz tracking)",
+    "smc_sine_1um_2hz_volts": "Fig. 10 (conventional, control voltage)",
+    "smc_step_1um_step": "Fig. 11 (conventional, 1 µm step)",
+    "smc_step_2p5um_step": "Fig. 12 (conventional, 2.5 µm step)",
+    "smc2x_sine_1um_2hz_track": "Text of Sec. 4 (conventional, K doubled)",
+    "smc2x_sine_1um_2hz_volts": "Text of Sec. 4 (conventional, K doubled)",
+}
+
+
 def _js(x: Any) -> Any:
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
@@ -538,7 +554,8 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
     for key, path in figs.items():
         if key in ("fig02", "fig03"):
             continue
-        lines += [f"![{key}]({path})", ""]
+        label = PAPER_FIGURES.get(key, "Beyond the paper")
+        lines += [f"### {label} — `{key}`", "", f"![{label}: {key}]({path})", ""]
     lines += [
         "## Why the steps overshoot",
         "",
