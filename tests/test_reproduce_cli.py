@@ -41,7 +41,7 @@ def test_reproduce_writes_report_metrics_and_figures(study: Path) -> None:
     # every image referenced in the report exists
     for line in report.splitlines():
         if line.startswith("!["):
-            path = line.split("(", 1)[1].rstrip(")")
+            path = line.rsplit("](", 1)[1].rstrip(")")
             assert (study / path).is_file(), path
 
 
