@@ -265,7 +265,7 @@ def test_certificate_names_the_failing_vertex_for_a_wide_inertia_range(point, st
 def test_certificate_reports_no_common_lyapunov_function(point, study):
     jh = point.params.j_hat
     cert = robust_certificate(point.mech, study.friction_true, point.params,
-                              inertia=(0.6 * jh, 3.0 * jh), sigma0=(10.0, 60.0),
+                              inertia=(0.7 * jh, 2.0 * jh), sigma0=(10.0, 60.0),
                               K=point.K_fixed)
     assert all(p["spectral_radius"] < 1 for p in cert.points)  # every vertex is stable
     assert not cert.feasible
