@@ -1,6 +1,7 @@
 """Timing of the identification estimators.
 
 * static fit of a 10 000-point friction-velocity map (asymmetric, plain and robust);
+* pairs bootstrap (200 resamples) of the bundled 24-point example map;
 * dynamic (σ0, σ1) fit on 2 s of 5 kHz presliding data (10 000 samples);
 * drive fit on 4 s of 5 kHz closed-loop data.
 
@@ -10,6 +11,8 @@ Run: ``python benchmarks/bench_identification.py``.
 from __future__ import annotations
 
 import time
+import warnings
+from importlib import resources
 
 import numpy as np
 
@@ -21,6 +24,7 @@ from smcdesign.identification import (
     StaticFrictionFit,
     StaticFrictionParams,
     closed_loop_trajectory,
+    load_data,
     presliding_experiment,
 )
 from smcdesign.plant import reduced_order_model
@@ -48,8 +52,20 @@ def main() -> None:
     fit = _timed("static fit, 10 000 points, asymmetric (least squares)",
                  lambda: StaticFrictionFit(asymmetric=True).fit(data))
     print(f"    fc={fit.params_.fc:.5g} fs={fit.params_.fs:.5g} vs={fit.params_.vs:.4g}")
-    _timed("static fit, 10 000 points, asymmetric, robust (Huber)",
-           lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data))
+    rob = _timed("static fit, 10 000 points, asymmetric, robust (Huber)",
+                 lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data))
+    print(f"    fc={rob.params_.fc:.5g} fs={rob.params_.fs:.5g} vs={rob.params_.vs:.4g}")
+
+    example = load_data(resources.files("smcdesign") / "data" / "example_static_map.csv",
+                        {"velocity": "velocity_rad_s", "force": "torque_Nm"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        boot = _timed("static bootstrap, 200 resamples, 24-point example map",
+                      lambda: StaticFrictionFit(asymmetric=True, bootstrap=200,
+                                                random_state=1).fit(example))
+    info = boot.bootstrap_info_ or {}
+    print(f"    fs_neg={boot.params_.fs_neg:.5g} ± {boot.stderr_['fs_neg']:.2g} "
+          f"({info.get('discarded')} of {info.get('resamples')} resamples discarded)")
 
     plant = reduced_order_model(friction=TRUE)
     pre = presliding_experiment(plant, T, Instrument(seed=0), hold=0.15, ramp_time=0.65)
@@ -63,7 +79,8 @@ def main() -> None:
     traj = closed_loop_trajectory(plant, T, Instrument(seed=0, torque_noise_std=2e-3),
                                   duration=4.0)
     drv = _timed("drive fit, 4 s at 5 kHz", lambda: DriveFit().fit(traj))
-    print(f"    J={drv.params_['inertia']:.5g} (true {plant.mech.inertia:.5g})")
+    print(f"    J={drv.params_['inertia']:.5g} ± {drv.stderr_['inertia']:.2g} "
+          f"(true {plant.mech.inertia:.5g})")
 
 
 if __name__ == "__main__":

@@ -85,3 +85,71 @@ def test_bad_inputs():
         DriveFit().fit({"time": t, "position": t, "force": np.ones_like(t)})
     with pytest.raises(ValueError, match="coulomb"):
         DriveFit(coulomb="both").fit({"time": t, "position": t, "force": t})
+
+
+def _z(fit, truth):
+    return {k: (fit.params_[k] - v) / fit.stderr_[k] for k, v in truth.items()}
+
+
+TRUTH = {"inertia": J, "viscous": TRUE.sigma2, "coulomb": COULOMB, "offset": OFFSET}
+
+
+def test_truth_within_3_sigma_over_seeds_reduced_order():
+    # 8 independent records (position and torque noise): each parameter's truth inside ±3σ
+    # in at least 7 of them, and all four at once in at least 7. (With the former
+    # Newey-West errors seed 3 gave z = −4.1 for the inertia.)
+    zs = [_z(DriveFit().fit(_traj(seed)), TRUTH) for seed in range(8)]
+    for k in TRUTH:
+        assert sum(abs(z[k]) <= 3 for z in zs) >= 7, (k, [round(z[k], 1) for z in zs])
+    assert sum(all(abs(v) <= 3 for v in z.values()) for z in zs) >= 7
+
+
+def test_stderr_matches_scatter_over_noise_realisations():
+    # The torque-record noise is the only random input of the estimate that matters, and it
+    # does not act on the plant: one closed-loop run, 100 noise draws added to its record.
+    # The mean reported standard error must match the actual scatter of the estimates
+    # (Newey-West gives 0.6–0.75× for viscous, Coulomb and offset, 0.75–0.9× for the
+    # inertia; the block jackknife 0.9–1.25×).
+    clean = closed_loop_trajectory(
+        reduced_order_model(friction=TRUE), T, Instrument(seed=11, torque_noise_std=0.0),
+        duration=2.0,
+    )
+    rng = np.random.default_rng(5)
+    est, se = [], []
+    for _ in range(100):
+        u = clean["force"] + rng.normal(0.0, 2e-3, clean["force"].size)
+        fit = DriveFit().fit({"time": clean["time"], "position": clean["position"], "force": u})
+        est.append([fit.params_[k] for k in TRUTH])
+        se.append([fit.stderr_[k] for k in TRUTH])
+    ratio = np.mean(se, axis=0) / np.std(est, axis=0, ddof=1)
+    # 100 draws estimate the scatter to ≈ ±7 %
+    for k, r in zip(TRUTH, ratio, strict=True):
+        assert 0.8 < r < 1.5, (k, r)
+
+
+def test_bundled_example_drive_within_3_sigma():
+    import json
+    from pathlib import Path
+
+    from smcdesign.identification import load_data
+
+    data_dir = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+    truth = json.loads((data_dir / "example_truth.json").read_text())["drive_truth"]
+    data = load_data(data_dir / "example_drive.mat",
+                     {"time": "t", "position": "theta", "force": "torque"})
+    fit = DriveFit().fit(data)
+    z = _z(fit, truth)
+    # formerly inertia z = −4.1 (stderr 1.4e-7 against an actual scatter of ≈ 2.9e-7)
+    assert all(abs(v) <= 3 for v in z.values()), z
+
+
+def test_newey_west_option_and_bad_stderr_options():
+    data = _traj(0)
+    nw = DriveFit(stderr_method="newey-west", hac_lag=20).fit(data)
+    jk = DriveFit(n_blocks=12).fit(data)
+    assert nw.params_ == pytest.approx(jk.params_)  # same estimate, different errors
+    assert all(np.isfinite(v) and v > 0 for v in {**nw.stderr_, **jk.stderr_}.values())
+    with pytest.raises(ValueError, match="stderr_method"):
+        DriveFit(stderr_method="hac").fit(data)
+    with pytest.raises(ValueError, match="n_blocks"):
+        DriveFit(n_blocks=2).fit(data)

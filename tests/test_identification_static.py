@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -175,3 +176,105 @@ def test_result_json_roundtrip_and_plot(sweep0, tmp_path):
     assert (tmp_path / "fit.png").stat().st_size > 1000 and len(fig.axes) == 2
     lo, hi = r.interval("fc")
     assert lo < r.params.fc < hi
+
+
+# --- solvers of the vs profile, large robust fits, robust bootstrap ----------------------
+def _side_problem_cases():
+    from smcdesign.identification.static import _SideProblem
+
+    rng = np.random.default_rng(7)
+    a = np.geomspace(2e-3, 3.0, 60)
+    cases = []
+    # (truth fc, fs, sigma2): interior optimum, Fs = Fc (no Stribeck drop), σ2 = 0
+    for fc, fs, s2 in ((0.03, 0.04, 0.004), (0.03, 0.03, 0.004), (0.03, 0.045, 0.0)):
+        y = fc + (fs - fc) * np.exp(-((a / 0.02) ** 2)) + s2 * a + rng.normal(0, 2e-4, a.size)
+        y[[5, 20, 41]] *= (1.5, 0.6, 1.4)  # gross outliers
+        for loss in ("ls", "huber", "l1"):
+            cases.append(_SideProblem(a, y, loss=loss, huber_m=1.345, solver="CLARABEL",
+                                      scale=float(np.max(y)), robust_scale=0.01))
+    return cases
+
+
+def test_profile_solver_agrees_with_cvxpy():
+    # the numpy solver used for the vs search and the cvxpy solve used for the estimate
+    # minimise the same convex problem, also where a constraint is active
+    for sp in _side_problem_cases():
+        for vs in (0.004, 0.02, 0.3):
+            obj_np, th_np = sp.profile(vs, 2.0)
+            obj_cp, th_cp = sp.solve(vs, 2.0)
+            assert obj_np == pytest.approx(obj_cp, rel=1e-6, abs=1e-12), (sp.loss, vs)
+            if sp.loss != "l1":  # the L1 minimiser need not be unique
+                np.testing.assert_allclose(th_np, th_cp, rtol=1e-4, atol=1e-7 * sp.scale)
+
+
+def _big_map(seed: int, n_per_side: int = 5000):
+    static = StaticFrictionParams.from_lugre(TRUE)
+    rng = np.random.default_rng(seed)
+    a = np.geomspace(2e-3, 5.0, n_per_side)
+    v = np.concatenate([a, -a])
+    f = static.steady_state(v) + rng.normal(0.0, 2e-4, v.size)
+    bad = rng.choice(v.size, v.size // 50, replace=False)  # 2 % gross outliers, one-sided
+    f[bad] += np.sign(v[bad]) * rng.uniform(0.01, 0.03, bad.size)
+    return {"velocity": v, "force": f}
+
+
+def test_robust_fit_of_10000_points_is_fast_and_robust():
+    import time
+
+    data = _big_map(0)
+    t0 = time.perf_counter()
+    fit = StaticFrictionFit(asymmetric=True, robust=True).fit(data)
+    elapsed = time.perf_counter() - t0
+    # formerly 20–50 s (a cvxpy solve of the 5000-residual Huber problem per vs point),
+    # now ≈ 1 s: the vs search runs on numpy IRLS, cvxpy solves only the final problems
+    assert elapsed < 10.0, elapsed
+    for k, e in _rel_errors(fit.params_).items():
+        assert e < 0.2 * _tol(k), (k, e)
+    plain = StaticFrictionFit(asymmetric=True).fit(data)
+    assert max(_rel_errors(plain.params_)[k] / _tol(k) for k in ("fc", "fc_neg")) > 0.2
+
+
+def test_bootstrap_discards_unresolved_resamples_and_is_robust(tmp_path):
+    from smcdesign.identification import load_data
+
+    data = load_data(Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+                     / "example_static_map.csv",
+                     {"velocity": "velocity_rad_s", "force": "torque_Nm"})
+    jac = StaticFrictionFit(asymmetric=True).fit(data).stderr_
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        fit = StaticFrictionFit(asymmetric=True, bootstrap=40, random_state=1).fit(data)
+    info = fit.bootstrap_info_
+    # a few resamples drop the slowest runs: their Fs, vs are arbitrary (the former plain
+    # standard deviation came out 10⁴ times the Jacobian error for fs_neg)
+    assert info["discarded"] > 0 and info["used"] + info["discarded"] == 40
+    assert info["discarded"] == sum(info[k] for k in ("failed", "grid_edge", "bound",
+                                                      "below_data"))
+    assert any("bootstrap resamples discarded" in str(w.message) for w in rec)
+    for k in jac:
+        assert jac[k] / 3 < fit.stderr_[k] < 3 * jac[k], (k, jac[k], fit.stderr_[k])
+    d = fit.result_.to_dict()
+    assert d["fit"]["bootstrap"]["discarded"] == info["discarded"]
+    assert d["fit"]["bootstrap"]["spread"] == "scaled MAD"
+    fit.result_.save(tmp_path / "boot.json")
+    assert StaticFrictionResult.load_params(tmp_path / "boot.json")[1] == pytest.approx(
+        fit.stderr_)
+    assert StaticFrictionFit().fit(_delta_data()).bootstrap_info_ is None
+
+
+def test_robust_fit_with_exactly_repeated_rows():
+    # 8 distinct runs per side, some repeated exactly (as in a bootstrap resample): the L1
+    # start interpolates most distinct rows, so the MAD of all residuals collapsed to
+    # round-off and the Huber solve failed ("infeasible"); the scale now comes from the
+    # distinct non-zero residuals
+    from smcdesign.identification import load_data
+
+    data = load_data(Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+                     / "example_static_map.csv",
+                     {"velocity": "velocity_rad_s", "force": "torque_Nm"})
+    pos = [0, 0, 1, 3, 3, 3, 5, 6, 8, 8, 10, 11]
+    idx = np.array(pos + [12 + i for i in pos])
+    fit = StaticFrictionFit(asymmetric=True, robust=True).fit(
+        {"velocity": data["velocity"][idx], "force": data["force"][idx]})
+    for k, e in _rel_errors(fit.params_).items():
+        assert e < _tol(k), (k, e)

@@ -161,6 +161,9 @@ def save_or_return(fig: Any, path: str | Path | None) -> Any:
     return fig
 
 
-def warn(msg: str) -> None:
-    """Emit an :class:`IdentificationWarning` at the caller of the estimator."""
-    warnings.warn(msg, IdentificationWarning, stacklevel=3)
+def warn(msg: str, stacklevel: int = 3) -> None:
+    """Emit an :class:`IdentificationWarning` at the caller of the estimator.
+
+    ``stacklevel`` 3 is right when called from the estimator's public method itself.
+    """
+    warnings.warn(msg, IdentificationWarning, stacklevel=stacklevel)

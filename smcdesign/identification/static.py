@@ -5,11 +5,17 @@ Model (per velocity side when asymmetric)::
     F_ss(v) = sign(v) g(v) + sigma2 v,     g(v) = Fc + (Fs - Fc) exp(-|v / vs|**delta)
 
 For fixed ``vs`` (and ``delta``) the model is linear in ``(Fc, Fs - Fc, sigma2)``: that
-constrained least-squares problem (``Fs >= Fc >= 0``, ``sigma2 >= 0``) is solved with cvxpy,
-optionally with the Huber loss for robustness to outliers. ``vs`` is found by profiling that
-optimum on a log grid and refining with a bounded scalar minimisation (``delta`` likewise,
-in an outer loop, when ``fit_delta=True``). Standard errors come from the Jacobian of the full
-nonlinear model at the optimum (or from a bootstrap on request).
+constrained least-squares problem (``Fs >= Fc >= 0``, ``sigma2 >= 0``), optionally with the
+Huber loss for robustness to outliers, is convex. ``vs`` is found by profiling its optimum on
+a log grid and refining with a bounded scalar minimisation (``delta`` likewise, in an outer
+loop, when ``fit_delta=True``). The many profile evaluations use a numpy/scipy solver of
+the same convex problem (exact non-negative least squares of the 3×3 reduced problem; a
+safeguarded Newton / iteratively-reweighted iteration for the Huber loss; a HiGHS linear
+programme, or IRLS for large n, for the L1 start), and the estimate at the selected vs is
+the cvxpy solution of the full problem — so a robust fit of 10⁴ points takes about a second
+instead of a cvxpy solve of the n-residual Huber problem per profile point. Standard
+errors come from the Jacobian of the full nonlinear model at the optimum (or from a robust
+pairs bootstrap on request).
 """
 
 from __future__ import annotations
@@ -225,6 +231,10 @@ class StaticFrictionResult:
         Whether the Huber loss was used.
     units : dict
         Unit labels of velocity and force.
+    bootstrap : dict or None
+        With a bootstrap: ``resamples``, ``used``, ``discarded`` and the reasons
+        (``failed``, ``grid_edge``, ``bound``, ``below_data``) and the ``spread`` measure
+        (scaled MAD).
     """
 
     params: StaticFrictionParams
@@ -239,6 +249,7 @@ class StaticFrictionResult:
     units: Mapping[str, str] = dataclasses.field(
         default_factory=lambda: {"velocity": "rad/s", "force": "N·m"}
     )
+    bootstrap: Mapping[str, Any] | None = None
 
     KIND = "static-friction-fit"
 
@@ -262,6 +273,8 @@ class StaticFrictionResult:
             out["params_negative"] = {"fc": fc, "fs": fs, "vs": vs, "sigma2": s2}
         out["stderr"] = {k: float(v) for k, v in self.stderr.items()}
         out["fit"] = {"rmse": self.rmse, "r2": self.r2, "n": self.n, "robust": self.robust}
+        if self.bootstrap is not None:
+            out["fit"]["bootstrap"] = dict(self.bootstrap)
         return out
 
     def save(self, path: str | Path) -> Path:
@@ -311,71 +324,347 @@ class StaticFrictionResult:
 # ---------------------------------------------------------------------------------------
 # one side: profile over vs of a constrained linear problem
 # ---------------------------------------------------------------------------------------
-class _SideProblem:
-    """Constrained (optionally Huber) LS in (Fc, Fs−Fc, σ2) for given vs, δ; cvxpy-backed.
+#: IRLS stops when the relative decrease of the (smoothed) objective falls below this
+#: (objective then within ≈ 1e-8 of the optimum), or after this many iterations.
+_IRLS_RTOL = 1e-10
+_IRLS_MAXITER = 300
+#: ε of the smoothed L1 loss, relative to the median absolute residual of the start.
+_L1_EPS = 1e-6
+#: Up to this many points the L1 profile is solved exactly as a linear programme (HiGHS);
+#: above, IRLS on the smoothed L1 is faster.
+_L1_LP_MAX_N = 2000
 
-    Data: ``a = |v| > 0``, ``y = sign(v) F`` (magnitudes). Columns are scaled to unit norm
-    for conditioning. The plain-LS problem is reduced by a QR factorisation to 3 residuals
-    (same minimiser, objective differs by a constant), so its cost does not grow with n.
-    The Huber problem keeps all n residuals, ``sum huber((X θ − y) / s, M)``.
+
+def _lad_lp(X: FloatArray, y: FloatArray) -> FloatArray | None:
+    """Exact ``argmin Σ|X θ − y|`` over ``θ >= 0`` via the dual LP (HiGHS); None on failure.
+
+    Dual: ``max yᵀλ`` subject to ``Xᵀλ <= 0``, ``−1 <= λ <= 1``; θ is minus the multiplier
+    of ``Xᵀλ <= 0``.
+    """
+    from scipy.optimize import linprog
+
+    res = linprog(-y, A_ub=X.T, b_ub=np.zeros(X.shape[1]), bounds=(-1.0, 1.0),
+                  method="highs")
+    marg = getattr(getattr(res, "ineqlin", None), "marginals", None)
+    if res.status != 0 or marg is None:
+        return None
+    return np.maximum(-np.asarray(marg, float), 0.0)
+
+
+def _nnls_small(R: FloatArray, b: FloatArray) -> FloatArray:
+    """Exact ``argmin ||R θ − b||²`` over ``θ >= 0`` for a few columns (support enumeration).
+
+    The constrained optimum is the unconstrained least-squares solution on its support, so
+    the feasible candidate with the smallest residual over all supports is the optimum.
+    """
+    p = R.shape[1]
+    full, *_ = np.linalg.lstsq(R, b, rcond=None)
+    if full.min() >= 0.0:
+        return np.asarray(full, float)
+    best = np.zeros(p)
+    best_val = float(b @ b)
+    for mask in range(1, 2**p - 1):
+        cols = [j for j in range(p) if mask >> j & 1]
+        sol, *_ = np.linalg.lstsq(R[:, cols], b, rcond=None)
+        if np.any(sol < 0.0):
+            continue
+        th = np.zeros(p)
+        th[cols] = sol
+        res = R @ th - b
+        val = float(res @ res)
+        if val < best_val:
+            best, best_val = th, val
+    return best
+
+
+def _nnls_gram(G: FloatArray, c: FloatArray) -> FloatArray:
+    """Exact ``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` for a small well-conditioned SPD ``G``."""
+    p = G.shape[0]
+    full = np.asarray(np.linalg.solve(G, c), float)
+    if full.min() >= 0.0:
+        return full
+    best = np.zeros(p)
+    best_val = 0.0  # θ = 0
+    for mask in range(1, 2**p - 1):
+        cols = [j for j in range(p) if mask >> j & 1]
+        sol = np.linalg.solve(G[np.ix_(cols, cols)], c[cols])
+        if np.any(sol < 0.0):
+            continue
+        val = -float(c[cols] @ sol)  # objective at the unconstrained optimum on `cols`
+        if val < best_val:
+            best = np.zeros(p)
+            best[cols] = sol
+            best_val = val
+    return best
+
+
+def _nnls_normal(G: FloatArray, c: FloatArray) -> FloatArray | None:
+    """``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` with Jacobi scaling; None if ill-conditioned."""
+    d = np.sqrt(np.diag(G))
+    if d.min() <= 0:
+        return None
+    Gs = G / np.outer(d, d)
+    ev = np.linalg.eigvalsh(Gs)
+    if ev[0] <= 1e-8 * ev[-1]:
+        return None
+    return _nnls_gram(Gs, c / d) / d
+
+
+def _weighted_nnls(X: FloatArray, y: FloatArray, w: FloatArray | None) -> FloatArray:
+    """``argmin Σ w (X θ − y)²`` over ``θ >= 0`` (p = 3 columns).
+
+    Normal equations with Jacobi scaling when they are well conditioned (cheap for large
+    n), otherwise a QR reduction to p rows; then an exact non-negative solve.
+    """
+    Xw = X if w is None else X * w[:, None]
+    th = _nnls_normal(Xw.T @ X, Xw.T @ y)
+    if th is not None:
+        return th
+    if w is None:
+        q, r = np.linalg.qr(X)
+        return _nnls_small(r, q.T @ y)
+    sw = np.sqrt(w)
+    q, r = np.linalg.qr(X * sw[:, None])
+    return _nnls_small(r, q.T @ (sw * y))
+
+
+def _huber_sum(ar: FloatArray, m: float) -> float:
+    """``Σ huber(r, m)`` of absolute residuals ``ar``."""
+    return float(np.sum(np.where(ar > m, 2 * m * ar - m * m, ar * ar)))
+
+
+def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
+    """Exact ``argmin_t Σ huber(r + t g, m)`` over ``t ∈ [0, 1]``.
+
+    The derivative ``2 Σ clip(r + t g, −m, m) g`` is monotone and piecewise linear in t, so
+    a safeguarded Newton iteration on it finds its root in a few steps.
+    """
+    def slope(t: float) -> tuple[float, float]:
+        rt = r + t * g
+        inside = np.abs(rt) <= m
+        return float(np.clip(rt, -m, m) @ g), float(g[inside] @ g[inside])
+
+    d0, _ = slope(0.0)
+    if d0 >= 0.0:
+        return 0.0
+    d1, _ = slope(1.0)
+    if d1 <= 0.0:
+        return 1.0
+    lo, hi, t = 0.0, 1.0, 0.0
+    tol = 1e-12 * abs(d0)
+    for _ in range(60):
+        d, c = slope(t)
+        if abs(d) <= tol:
+            break
+        if d < 0:
+            lo = t
+        else:
+            hi = t
+        tn = t - d / c if c > 0 else 0.5 * (lo + hi)
+        if not lo < tn < hi:
+            tn = 0.5 * (lo + hi)
+        if hi - lo <= 1e-14:
+            break
+        t = tn
+    return t
+
+
+def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> FloatArray:
+    """``argmin Σ huber(X θ − y, m)`` over ``θ >= 0``, started at the feasible ``th``.
+
+    Each iteration solves the current piecewise-quadratic model exactly under θ >= 0 (the
+    points with |r| <= m quadratic, the others linear with their current sign: a Newton
+    step) and searches the segment to it exactly (both ends are feasible); when that does
+    not decrease the objective (singular model) it takes an IRLS step (weights
+    ``min(1, m / |r|)``), a majorise-minimise step that decreases it unless θ is optimal.
+    Once the zones settle the Newton step lands on the optimum.
+    """
+    r = X @ th - y
+    obj = _huber_sum(np.abs(r), m)
+    for _ in range(_IRLS_MAXITER):
+        ar = np.abs(r)
+        lin = ar > m
+        quad = ~lin
+        new_th = None
+        if np.count_nonzero(quad) >= X.shape[1]:
+            Xq = X[quad]
+            cand = _nnls_normal(Xq.T @ Xq, Xq.T @ y[quad] - m * (X[lin].T @ np.sign(r[lin])))
+            if cand is not None:
+                step = cand - th
+                g = X @ step
+                t = _huber_line(r, g, m)
+                trial_r = r + t * g
+                val = _huber_sum(np.abs(trial_r), m)
+                if val < obj:
+                    new_th, new_r, new_obj = th + t * step, trial_r, val
+        if new_th is None:
+            w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
+            step = _weighted_nnls(X, y, w) - th
+            # the IRLS step, extended up to 10× (as far as θ >= 0 allows) by the exact line
+            # search: plain IRLS creeps when the Huber threshold is small
+            neg = step < 0
+            t_max = min(10.0, float(np.min(-th[neg] / step[neg]))) if neg.any() else 10.0
+            t_max = max(t_max, 1.0)
+            g = X @ step
+            t = t_max * _huber_line(r, t_max * g, m)
+            trial_r = r + t * g
+            val = _huber_sum(np.abs(trial_r), m)
+            if not val < obj:
+                break
+            new_th, new_r, new_obj = th + t * step, trial_r, val
+        done = obj - new_obj <= _IRLS_RTOL * new_obj
+        th, r, obj = np.maximum(new_th, 0.0), new_r, new_obj
+        if done:
+            break
+    return th
+
+
+class _SideProblem:
+    """Constrained LS / L1 / Huber fit in (Fc, Fs−Fc, σ2) for given vs, δ.
+
+    Data: ``a = |v| > 0``, ``y = sign(v) F`` (magnitudes); the constraints are
+    ``Fc, Fs − Fc, σ2 >= 0``. Columns are scaled to unit norm for conditioning and the
+    residuals are in units of ``scale`` (and of ``robust_scale`` inside the Huber loss):
+    objectives ``Σ r²``, ``Σ |r|`` or ``Σ huber(r / s, M)``.
+
+    Two solvers of the same convex problem:
+
+    * :meth:`profile` — numpy, used for the many evaluations of the vs (δ) search: plain
+      LS exactly (3×3 normal equations, or a QR reduction when they are ill-conditioned,
+      then an exact non-negative solve by support enumeration); Huber by a safeguarded
+      Newton iteration on its piecewise-quadratic model, falling back to iteratively
+      reweighted least squares steps (weights ``min(1, M / |r|)``, majorise-minimise), so
+      the objective decreases monotonically to the Huber optimum; L1 exactly
+      as a linear programme (scipy/HiGHS) up to ``_L1_LP_MAX_N`` points, above that by
+      IRLS with weights ``1 / max(|r|, ε)`` (an ε-smoothed L1; it only *locates* vs).
+    * :meth:`solve` — cvxpy, used for the final estimate at the selected vs.
     """
 
-    def __init__(self, a: FloatArray, y: FloatArray, *, robust: bool | str, huber_m: float,
+    def __init__(self, a: FloatArray, y: FloatArray, *, loss: str, huber_m: float,
                  solver: str, scale: float, robust_scale: float = 1.0):
-        import cvxpy as cp
-
+        if loss not in ("ls", "l1", "huber"):  # pragma: no cover - internal
+            raise ValueError(f"unknown loss {loss!r}")
         self.a = a
         self.y = y
-        self.l1 = robust == "l1"
-        self.robust = bool(robust)
+        self.loss = loss
         self.huber_m = huber_m
         self.solver = solver
         self.scale = scale
         self.robust_scale = robust_scale
-        self.theta = cp.Variable(3, nonneg=True)
-        if self.l1:
-            self.A = cp.Parameter((a.size, 3))
-            self.b = cp.Parameter(a.size)
-            obj = cp.norm1(self.A @ self.theta - self.b)
-        elif robust:
-            self.A = cp.Parameter((a.size, 3))
-            self.b = cp.Parameter(a.size)
-            obj = cp.sum(cp.huber(self.A @ self.theta - self.b, huber_m))  # type: ignore[arg-type]
-        else:
-            self.A = cp.Parameter((3, 3))
-            self.b = cp.Parameter(3)
-            obj = cp.sum_squares(self.A @ self.theta - self.b)
-        self.prob = cp.Problem(cp.Minimize(obj))
+        self._warm: FloatArray | None = None  # last (Fc, Fs−Fc, σ2) of profile(), data units
 
-    def solve(self, vs: float, delta: float) -> tuple[float, FloatArray]:
-        """Optimal objective and (Fc, Fs−Fc, σ2) in data units."""
+    # -- shared pieces ------------------------------------------------------------------
+    def _design(self, vs: float, delta: float) -> tuple[FloatArray, FloatArray]:
         e = np.exp(-((self.a / vs) ** delta))
         X = np.column_stack([np.ones_like(self.a), e, self.a])
         norms = np.linalg.norm(X, axis=0)
         norms[norms == 0] = 1.0
+        return X, norms
+
+    def _objective(self, r: FloatArray) -> float:
+        """Objective of residuals ``r`` in units of ``scale``."""
+        if self.loss == "l1":
+            return float(np.sum(np.abs(r)))
+        if self.loss == "huber":
+            return float(np.sum(_huber(r / self.robust_scale, self.huber_m)))
+        return float(np.sum(r**2))
+
+    # -- numpy: profile evaluations -----------------------------------------------------
+    def profile(self, vs: float, delta: float) -> tuple[float, FloatArray]:
+        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (numpy solver)."""
+        X, norms = self._design(vs, delta)
         Xs = X / norms
         ys = self.y / self.scale
-        if self.robust:
-            self.A.value = Xs / self.robust_scale
-            self.b.value = ys / self.robust_scale
+        th_lp = None
+        if self.loss == "l1" and self.a.size <= _L1_LP_MAX_N:
+            th_lp = _lad_lp(Xs, ys)
+        if self.loss == "ls":
+            th_s = _weighted_nnls(Xs, ys, None)
+        elif th_lp is not None:
+            th_s = th_lp
         else:
+            th_s = self._irls(Xs, ys, norms)
+        th = np.maximum(th_s, 0.0) / norms * self.scale
+        self._warm = th
+        return self._objective((X @ th - self.y) / self.scale), th
+
+    def _irls(self, Xs: FloatArray, ys: FloatArray, norms: FloatArray) -> FloatArray:
+        if self._warm is not None:
+            th = self._warm * norms / self.scale
+        else:
+            th = _weighted_nnls(Xs, ys, None)
+        if self.loss == "huber":
+            # threshold in units of `scale`
+            return _huber_nnls(Xs, ys, th, self.huber_m * self.robust_scale)
+        # smoothed L1 = Huber with a tiny threshold ε, by IRLS (the Newton model of a
+        # Huber with almost all points in the linear zone is singular)
+        m = _L1_EPS * max(float(np.median(np.abs(Xs @ th - ys))), 1e-300)
+        obj = math.inf
+        for _ in range(_IRLS_MAXITER):
+            ar = np.abs(Xs @ th - ys)
+            lin = ar > m
+            new = _huber_sum(ar, m)
+            if obj - new <= _IRLS_RTOL * new:
+                break
+            obj = new
+            w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
+            th = _weighted_nnls(Xs, ys, w)
+        return th
+
+    # -- cvxpy: final solves --------------------------------------------------------------
+    def solve(self, vs: float, delta: float) -> tuple[float, FloatArray]:
+        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (cvxpy).
+
+        The problem is built with constant data: it is solved once per fit stage, and
+        compiling a DPP version (``cp.Parameter`` design matrix) of the n-residual Huber
+        problem costs far more (seconds at n = 5000) than building it afresh (≈ 0.1 s).
+        """
+        import cvxpy as cp
+
+        X, norms = self._design(vs, delta)
+        Xs = X / norms
+        ys = self.y / self.scale
+        theta = cp.Variable(3, nonneg=True)
+        if self.loss == "ls":
+            # reduced by QR to 3 residuals (same minimiser, objective differs by a constant)
             q, r = np.linalg.qr(Xs)
-            self.A.value = r
-            self.b.value = q.T @ ys
-        self.prob.solve(solver=self.solver)
-        if self.theta.value is None or self.prob.status not in ("optimal", "optimal_inaccurate"):
-            raise FloatingPointError(
-                f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({self.prob.status})"
-            )
-        th = np.maximum(np.asarray(self.theta.value, float), 0.0) / norms * self.scale
-        r = (X @ th - self.y) / self.scale
-        if self.l1:
-            obj = float(np.sum(np.abs(r)))
-        elif self.robust:
-            obj = float(np.sum(_huber(r / self.robust_scale, self.huber_m)))
+            obj = cp.sum_squares(r @ theta - q.T @ ys)
+        elif self.loss == "l1":
+            obj = cp.norm1(Xs @ theta - ys)
         else:
-            obj = float(np.sum(r**2))
-        return obj, th
+            rs = self.robust_scale
+            obj = cp.sum(cp.huber((Xs / rs) @ theta - ys / rs, self.huber_m))  # type: ignore[arg-type]
+        prob = cp.Problem(cp.Minimize(obj))
+        prob.solve(solver=self.solver)
+        if theta.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
+            raise FloatingPointError(
+                f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({prob.status})"
+            )
+        th = np.maximum(np.asarray(theta.value, float), 0.0) / norms * self.scale
+        return self._objective((X @ th - self.y) / self.scale), th
+
+
+#: Residuals below this (in units of the largest |force|) are round-off of the solvers.
+_ZERO_RESIDUAL = 1e-6
+
+
+def _residual_scale(a: FloatArray, y: FloatArray, r: FloatArray) -> float:
+    """Robust scale 1.4826·MAD of residuals ``r`` (in units of the largest |force|).
+
+    Computed over the distinct (|v|, F) rows: exact repeats of a row (bootstrap resamples)
+    carry no information on the noise. An L1 fit interpolates as many points as it has
+    parameters, so with few distinct speeds half of the residuals can be zero and the MAD
+    collapse to round-off; then the MAD of the non-zero residuals is used. The scale is at
+    least ``_ZERO_RESIDUAL`` (noise-free data).
+    """
+    _, first = np.unique(np.column_stack([a, y]), axis=0, return_index=True)
+    r = r[first]
+    mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if mad <= _ZERO_RESIDUAL:
+        nz = r[np.abs(r) > _ZERO_RESIDUAL]
+        if nz.size >= 2:
+            mad = 1.4826 * float(np.median(np.abs(nz - np.median(nz))))
+    return max(mad, _ZERO_RESIDUAL)
 
 
 def _huber(r: FloatArray, m: float) -> FloatArray:
@@ -391,11 +680,25 @@ class _SideFit:
     sigma2: float
     objective: float
     at_edge: bool
+    #: whether a constraint (Fc >= 0, Fs >= Fc, σ2 >= 0) is active at the optimum
+    at_bound: bool = False
+
+
+def _side_fit(sp: _SideProblem, th: FloatArray, vs: float, obj: float,
+              at_edge: bool) -> _SideFit:
+    # a constraint is active when its term contributes < 1e-6 of the largest |force| (the
+    # solvers return tiny positive values rather than exact zeros)
+    contrib = np.abs(th) * np.array([1.0, 1.0, float(np.max(sp.a))])
+    return _SideFit(
+        fc=float(th[0]), fs=float(th[0] + th[1]), vs=vs, sigma2=float(th[2]),
+        objective=obj, at_edge=at_edge, at_bound=bool(np.any(contrib <= 1e-6 * sp.scale)),
+    )
 
 
 def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
+    """Profile the (numpy) optimum over log vs: grid, then bounded refinement."""
     lg = np.log(grid)
-    vals = np.array([sp.solve(float(v), delta)[0] for v in grid])
+    vals = np.array([sp.profile(float(v), delta)[0] for v in grid])
     k = int(np.argmin(vals))
     at_edge = k in (0, grid.size - 1)
     lo = lg[max(k - 1, 0)]
@@ -403,7 +706,7 @@ def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
     best_lv, best_val = lg[k], vals[k]
     if hi > lo:
         res = minimize_scalar(
-            lambda lv: sp.solve(float(np.exp(lv)), delta)[0],
+            lambda lv: sp.profile(float(np.exp(lv)), delta)[0],
             bounds=(lo, hi),
             method="bounded",
             options={"xatol": 1e-5},
@@ -411,11 +714,14 @@ def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
         if res.fun <= best_val:
             best_lv, best_val = float(res.x), float(res.fun)
     vs = float(np.exp(best_lv))
-    obj, th = sp.solve(vs, delta)
-    return _SideFit(
-        fc=float(th[0]), fs=float(th[0] + th[1]), vs=vs, sigma2=float(th[2]),
-        objective=obj, at_edge=at_edge,
-    )
+    obj, th = sp.profile(vs, delta)
+    return _side_fit(sp, th, vs, obj, at_edge)
+
+
+def _final_side(sp: _SideProblem, delta: float, sf: _SideFit) -> _SideFit:
+    """The cvxpy solve at the selected vs (the reported estimate)."""
+    obj, th = sp.solve(sf.vs, delta)
+    return _side_fit(sp, th, sf.vs, obj, sf.at_edge)
 
 
 def _side_jacobian(a: FloatArray, fc: float, fs: float, vs: float, s2: float,
@@ -461,8 +767,14 @@ class StaticFrictionFit:
     min_points_per_side : int
         Minimum number of points on each velocity side (default 5).
     bootstrap : int
-        If > 0, number of pairs-bootstrap refits; the standard errors are then the bootstrap
-        standard deviations (default 0: Jacobian standard errors).
+        If > 0, number of pairs-bootstrap refits; the standard errors are then a robust
+        bootstrap spread (default 0: Jacobian standard errors). Resamples whose fit fails,
+        whose vs (or δ) is at the edge of the grid or vs below the slowest speed they kept,
+        or that put a parameter on a bound, are discarded unless the fit of the full data
+        does the same (they did not resolve the Stribeck term, e.g. because they dropped the slowest
+        runs); the spread of the others is the scaled MAD
+        1.4826·median|θ* − median θ*|. How many were discarded, and why, is in
+        ``bootstrap_info_`` (and the fit JSON), and a warning says so.
     random_state : int, optional
         Seed of the bootstrap.
     solver : str, optional
@@ -476,6 +788,8 @@ class StaticFrictionFit:
     stderr_ : dict of str to float
     residuals_ : ndarray
         ``force − F_ss(velocity)`` [N or N·m].
+    bootstrap_info_ : dict or None
+        Resample counts of the bootstrap (see ``bootstrap``); ``None`` without one.
     result_ : StaticFrictionResult
 
     Examples
@@ -579,9 +893,11 @@ class StaticFrictionFit:
         return np.geomspace(lo / 3.0, hi, self.grid_points)
 
     def _fit_core(self, v: FloatArray, f: FloatArray, solver: str) -> tuple[
-        StaticFrictionParams, list[tuple[NDArray[np.bool_], _SideFit]], float, list[float]
+        StaticFrictionParams, list[tuple[NDArray[np.bool_], _SideFit]], float, list[float],
+        bool,
     ]:
-        """Point estimate: params, per-side (mask, fit), shared δ, robust residual scales."""
+        """Point estimate: params, per-side (mask, fit), shared δ, robust residual scales,
+        and whether δ is at the edge of its grid (``fit_delta``)."""
         if self.asymmetric:
             masks = [v > 0, v < 0]
         else:
@@ -593,60 +909,78 @@ class StaticFrictionFit:
             scale = float(np.max(np.abs(y))) or 1.0
             problems.append((m, a, y, scale))
 
-        cache: dict[tuple[int, bool | str], _SideProblem] = {}
+        cache: dict[tuple[int, str, float], _SideProblem] = {}
 
-        def side_fits(delta: float, robust: bool | str,
-                      rscales: list[float]) -> list[_SideFit]:
-            out = []
-            for k, ((_m, a, y, scale), rs) in enumerate(zip(problems, rscales, strict=True)):
-                if (k, robust) not in cache:
-                    cache[(k, robust)] = _SideProblem(
-                        a, y, robust=robust, huber_m=self.huber_threshold, solver=solver,
-                        scale=scale, robust_scale=rs,
-                    )
-                out.append(_profile_side(cache[(k, robust)], delta, self._grid(a)))
-            return out
+        def side_problem(k: int, loss: str, rs: float) -> _SideProblem:
+            if (k, loss, rs) not in cache:
+                _m, a, y, scale = problems[k]
+                cache[(k, loss, rs)] = _SideProblem(
+                    a, y, loss=loss, huber_m=self.huber_threshold, solver=solver,
+                    scale=scale, robust_scale=rs,
+                )
+            return cache[(k, loss, rs)]
 
-        def best_delta(robust: bool | str,
-                       rscales: list[float]) -> tuple[float, list[_SideFit]]:
+        def side_fits(delta: float, loss: str, rscales: list[float]) -> list[_SideFit]:
+            return [
+                _profile_side(side_problem(k, loss, rs), delta, self._grid(problems[k][1]))
+                for k, rs in enumerate(rscales)
+            ]
+
+        delta_edge = [False]
+
+        def best_delta(loss: str, rscales: list[float]) -> tuple[float, list[_SideFit]]:
+            """δ and the per-side profile optima (numpy solver)."""
             if not self.fit_delta:
-                return self.delta, side_fits(self.delta, robust, rscales)
+                return self.delta, side_fits(self.delta, loss, rscales)
             grid = np.array([0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0])
-            vals = [sum(s.objective for s in side_fits(d, robust, rscales)) for d in grid]
+            vals = [sum(s.objective for s in side_fits(d, loss, rscales)) for d in grid]
             k = int(np.argmin(vals))
+            delta_edge[0] = k in (0, grid.size - 1)
             lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
             res = minimize_scalar(
-                lambda d: sum(s.objective for s in side_fits(float(d), robust, rscales)),
+                lambda d: sum(s.objective for s in side_fits(float(d), loss, rscales)),
                 bounds=(lo, hi), method="bounded", options={"xatol": 1e-3},
             )
             d = float(res.x) if res.fun <= vals[k] else float(grid[k])
-            return d, side_fits(d, robust, rscales)
+            return d, side_fits(d, loss, rscales)
+
+        def final(loss: str, rscales: list[float], delta: float,
+                  fits: list[_SideFit]) -> list[_SideFit]:
+            """cvxpy solves at the selected vs (and δ): the reported estimate."""
+            return [
+                _final_side(side_problem(k, loss, rs), delta, sf)
+                for k, (rs, sf) in enumerate(zip(rscales, fits, strict=True))
+            ]
 
         ones = [1.0] * len(problems)
-        delta, fits = best_delta(False, ones)
         robust_scales = [p[3] for p in problems]
-        if self.robust:
+        if not self.robust:
+            delta, fits = best_delta("ls", ones)
+            fits = final("ls", ones, delta, fits)
+        else:
             # Huber with the MAD scale of the current fit, iterated; the start is the
             # least-absolute-deviations fit (insensitive to gross outliers), whose residual
-            # MAD is the first scale
-            rscales = [1.0] * len(problems)
+            # MAD is the first scale. vs (and δ) are profiled with the numpy solver of each
+            # loss; the L1 start and the final Huber estimate are cvxpy solves at the
+            # selected vs.
+            rscales = ones
             delta, robust_fits = best_delta("l1", rscales)
+            robust_fits = final("l1", rscales, delta, robust_fits)
+            huber_scales = rscales
             for it in range(6):
                 new = []
                 for (_m, a, y, scale), sf in zip(problems, robust_fits, strict=True):
                     model, _ = _side_jacobian(a, sf.fc, sf.fs, sf.vs, sf.sigma2, delta)
-                    r = (y - model) / scale
-                    mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-                    new.append(mad if mad > 0 else (float(np.std(r)) or 1.0))
+                    new.append(_residual_scale(a, y, (y - model) / scale))
                 done = it > 0 and all(
                     abs(a_ - b_) <= 0.05 * b_ for a_, b_ in zip(new, rscales, strict=True)
                 )
                 rscales = new
                 if done:
                     break
-                cache.clear()
-                delta, robust_fits = best_delta(True, rscales)
-            fits = robust_fits
+                huber_scales = rscales
+                delta, robust_fits = best_delta("huber", huber_scales)
+            fits = final("huber", huber_scales, delta, robust_fits)
             robust_scales = [rs * p[3] for rs, p in zip(rscales, problems, strict=True)]
         fp, fn = fits[0], fits[-1]
         neg: dict[str, float | None] = {
@@ -658,7 +992,7 @@ class StaticFrictionFit:
             fc=fp.fc, fs=max(fp.fs, 1e-300), vs=fp.vs, sigma2=fp.sigma2, delta=delta, **neg
         )
         sides = [(m, sf) for (m, *_), sf in zip(problems, fits, strict=True)]
-        return params, sides, delta, robust_scales
+        return params, sides, delta, robust_scales, delta_edge[0]
 
     def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> StaticFrictionFit:
         """Fit the map to ``data`` with signals ``velocity`` [m/s|rad/s] and ``force`` [N|N·m].
@@ -671,7 +1005,12 @@ class StaticFrictionFit:
         md = as_measured(data, ("velocity", "force"))
         v, f = self._validate(md)
         solver = pick_solver(self.solver)
-        params, sides, delta, rscales = self._fit_core(v, f, solver)
+        params, sides, delta, rscales, delta_at_edge = self._fit_core(v, f, solver)
+        if delta_at_edge:
+            warn(
+                f"static fit: delta = {delta:.4g} is at the edge of its search grid "
+                "(0.5 … 4); the data may not resolve the Stribeck exponent (fix delta)"
+            )
         for _m, sf in sides:
             if sf.at_edge:
                 warn(
@@ -710,8 +1049,10 @@ class StaticFrictionFit:
         if not all(math.isfinite(s) for s in stderr.values()):
             warn("static fit: some parameters are not identifiable from these data "
                  "(singular Jacobian); their standard errors are reported as infinite")
+        boot_info: dict[str, Any] | None = None
         if self.bootstrap > 0:
-            stderr = self._bootstrap(v, f, solver, names)
+            stderr, boot_info = self._bootstrap(v, f, solver, names, sides, delta_at_edge)
+        self.bootstrap_info_ = boot_info
         for key in ("vs", "vs_neg"):
             if key in stderr and stderr[key] > 0.5 * params.to_dict()[key]:
                 warn(
@@ -733,24 +1074,82 @@ class StaticFrictionFit:
             n=int(metrics["n"]),
             robust=self.robust,
             units=dict(self.units or {"velocity": "rad/s", "force": "N·m"}),
+            bootstrap=boot_info,
         )
         return self
 
-    def _bootstrap(self, v: FloatArray, f: FloatArray, solver: str,
-                   names: list[str]) -> dict[str, float]:
+    def _bootstrap(self, v: FloatArray, f: FloatArray, solver: str, names: list[str],
+                   full_sides: list[tuple[NDArray[np.bool_], _SideFit]],
+                   full_delta_edge: bool) -> tuple[dict[str, float], dict[str, Any]]:
+        """Pairs-bootstrap spread of the parameters and a summary of the resamples.
+
+        A resample is *discarded* when its fit fails (solver error, or a side keeps fewer
+        distinct speeds than the 4 parameters of a side), or, unless the fit of the full
+        data does the same, when its vs (or δ) lands at the edge of the search grid, when it
+        puts a parameter on a bound (Fc = 0, Fs = Fc or σ2 = 0), or when its vs falls below
+        the slowest speed it kept: those resamples did not resolve the Stribeck term
+        (typically they dropped the slowest runs) and their Fs, vs are extrapolated or
+        arbitrary. The spread of the others is the scaled MAD,
+        1.4826·median|θ* − median θ*| (the standard deviation for normal data, unaffected by
+        a minority of wild values).
+        """
         rng = np.random.default_rng(self.random_state)
         idx_sides = [np.flatnonzero(v > 0), np.flatnonzero(v < 0)]
+        full_bound = [sf.at_bound for _m, sf in full_sides]
+        full_edge = [sf.at_edge for _m, sf in full_sides]
+        full_resolved = [sf.vs >= float(np.min(np.abs(v[m]))) for m, sf in full_sides]
+        counts = {"failed": 0, "grid_edge": 0, "bound": 0, "below_data": 0}
         samples = []
         for _ in range(self.bootstrap):
             if self.asymmetric:
                 idx = np.concatenate([rng.choice(s, s.size) for s in idx_sides])
             else:
                 idx = rng.choice(v.size, v.size)
-            p, *_ = self._fit_core(v[idx], f[idx], solver)
+            vb, fb = v[idx], f[idx]
+            masks = [vb > 0, vb < 0] if self.asymmetric else [np.ones(vb.size, bool)]
+            if any(np.unique(np.abs(vb[m])).size < 4 for m in masks):
+                counts["failed"] += 1
+                continue
+            try:
+                p, sides, _d, _s, d_edge = self._fit_core(vb, fb, solver)
+            except (FloatingPointError, ValueError, np.linalg.LinAlgError):
+                counts["failed"] += 1
+                continue
+            if (d_edge and not full_delta_edge) or any(
+                sf.at_edge and not fe for (_m, sf), fe in zip(sides, full_edge, strict=True)
+            ):
+                counts["grid_edge"] += 1
+                continue
+            if any(sf.at_bound and not fb_ for (_m, sf), fb_ in
+                   zip(sides, full_bound, strict=True)):
+                counts["bound"] += 1
+                continue
+            if any(ok and sf.vs < float(np.min(np.abs(vb[m]))) for (m, sf), ok in
+                   zip(sides, full_resolved, strict=True)):
+                counts["below_data"] += 1
+                continue
             d = p.to_dict()
             samples.append([d[n] for n in names])
-        arr = np.asarray(samples)
-        return {n: float(np.std(arr[:, i], ddof=1)) for i, n in enumerate(names)}
+        arr = np.asarray(samples, float).reshape(-1, len(names))
+        used = arr.shape[0]
+        discarded = self.bootstrap - used
+        info: dict[str, Any] = {
+            "resamples": self.bootstrap, "used": used, "discarded": discarded, **counts,
+            "spread": "scaled MAD",
+        }
+        if used < 2:
+            warn(f"static fit: only {used} of {self.bootstrap} bootstrap resamples gave a "
+                 "usable fit; the bootstrap standard errors are reported as infinite",
+                 stacklevel=4)
+            return {n: math.inf for n in names}, info
+        if discarded:
+            why = ", ".join(f"{c} {k.replace('_', ' ')}" for k, c in counts.items() if c)
+            warn(f"static fit: {discarded} of {self.bootstrap} bootstrap resamples discarded "
+                 f"({why}); the standard errors are the scaled MAD of the {used} others",
+                 stacklevel=4)
+        med = np.median(arr, axis=0)
+        mad = 1.4826 * np.median(np.abs(arr - med), axis=0)
+        return {n: float(mad[i]) for i, n in enumerate(names)}, info
 
     def predict(self, velocity: ArrayLike) -> FloatArray:
         """Fitted steady-state friction at ``velocity``."""
