@@ -53,6 +53,7 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
+from smcdesign._validate import positive, real
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.controllers.smc import SlidingModeController, SMCParams
 from smcdesign.plant import PlantModel
@@ -100,16 +101,6 @@ def _json(x: float) -> float | None:
 def _pairs(z: ArrayLike) -> list[list[float]]:
     """Complex numbers as [re, im] pairs."""
     return [[float(np.real(v)), float(np.imag(v))] for v in np.asarray(z).ravel()]
-
-
-def _check_positive(name: str, value: float, unit: str) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(
-        value
-    ):
-        raise ValueError(f"{name} must be a finite number [{unit}], got {value!r}")
-    if value <= 0:
-        raise ValueError(f"{name} must be > 0 [{unit}], got {value!r}")
-    return float(value)
 
 
 # ---------------------------------------------------------------------------------------
@@ -218,15 +209,15 @@ def error_dynamics(lam: float, j_hat: float, reaching_pole: float | None = None)
     >>> ed.characteristic_polynomial.tolist()
     [1.0, 200.0, 10000.0]
     """
-    lam = _check_positive("lam", lam, "1/s")
-    j_hat = _check_positive("j_hat", j_hat, "kg·m²")
+    lam = positive("lam", lam, "1/s")
+    j_hat = positive("j_hat", j_hat, "kg·m²")
     charpoly = np.array([1.0, 2.0 * lam, lam**2])
     den = control.tf([1.0], charpoly)
     s2e = control.tf([1.0, 0.0], charpoly)
     d2e = control.tf([-1.0 / j_hat], charpoly)
     d2e_bl = None
     if reaching_pole is not None:
-        pr = _check_positive("reaching_pole", reaching_pole, "1/s")
+        pr = positive("reaching_pole", reaching_pole, "1/s")
         d2e_bl = control.tf([-1.0 / j_hat, 0.0], np.polymul(charpoly, [1.0, pr]))
     return ErrorDynamics(
         lam=lam,
@@ -385,10 +376,7 @@ def reaching_dynamics(
         ("delta_max", delta_max, "N·m"),
         ("phi", phi, "rad/s"),
     ):
-        if not isinstance(val, (int, float)) or not math.isfinite(val):
-            raise ValueError(f"{name} must be a finite number [{unit}], got {val!r}")
-        if name != "S0" and val < 0:
-            raise ValueError(f"{name} must be >= 0 [{unit}], got {val!r}")
+        real(name, val, unit, minimum=None if name == "S0" else 0.0)
     if phi > 0 and K <= 0:
         raise ValueError(f"K must be > 0 [N·m] with a boundary layer, got {K!r}")
     return ReachingAnalysis(
@@ -396,8 +384,8 @@ def reaching_dynamics(
         K=float(K),
         eta=float(eta),
         delta_max=float(delta_max),
-        lam=_check_positive("lam", lam, "1/s"),
-        j_hat=_check_positive("j_hat", j_hat, "kg·m²"),
+        lam=positive("lam", lam, "1/s"),
+        j_hat=positive("j_hat", j_hat, "kg·m²"),
         phi=float(phi),
     )
 

@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign import __version__
+from smcdesign._validate import real
 from smcdesign.analysis import DiscreteLoop, discrete_loop
 from smcdesign.controllers.estimation import KalmanEstimator, design_kalman
 from smcdesign.controllers.smc import SlidingModeController, SMCParams
@@ -111,15 +112,7 @@ _FRICTION_FIELDS = ("sigma0", "sigma1") + _STATIC_FIELDS
 
 def _finite(name: str, value: Any, unit: str, *, positive: bool = False,
             nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-        value
-    ):
-        raise ValueError(f"{name} must be a finite number [{unit}], got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"{name} must be > 0 [{unit}], got {value!r}")
-    if nonneg and value < 0:
-        raise ValueError(f"{name} must be >= 0 [{unit}], got {value!r}")
-    return float(value)
+    return real(name, value, unit, minimum=0.0 if positive or nonneg else None, strict=positive)
 
 
 def _range(name: str, value: Any, unit: str) -> tuple[float, float]:

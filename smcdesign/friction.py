@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,6 +27,8 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from smcdesign._validate import fmt, nonnegative, positive, real
 
 __all__ = [
     "LuGreParams",
@@ -47,31 +48,6 @@ FloatArray = NDArray[np.float64]
 
 class LuGrePassivityWarning(UserWarning):
     """The parameter set violates a dissipativity/passivity condition of the LuGre model."""
-
-
-def _fmt(value: Any) -> str:
-    """repr of a value for messages; numpy scalars print as plain Python numbers."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return repr(float(value))
-    return repr(value)
-
-
-def _check_positive(name: str, value: Any, unit: str, *, allow_zero: bool = False) -> None:
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number [{unit}], got {_fmt(value)}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite [{unit}], got {_fmt(value)}")
-    if allow_zero and value < 0:
-        raise ValueError(f"{name} must be >= 0 [{unit}], got {_fmt(value)}")
-    if not allow_zero and value <= 0:
-        raise ValueError(f"{name} must be > 0 [{unit}], got {_fmt(value)}")
-
-
-def _check_finite_scalar(name: str, value: Any, unit: str) -> None:
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number [{unit}], got {_fmt(value)}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite [{unit}], got {_fmt(value)}")
 
 
 _FIELD_UNITS = {
@@ -144,29 +120,29 @@ class LuGreParams:
                 object.__setattr__(self, f.name, float(val))
 
     def _validate(self) -> None:
-        _check_positive("sigma0", self.sigma0, _FIELD_UNITS["sigma0"])
-        _check_positive("sigma1", self.sigma1, _FIELD_UNITS["sigma1"], allow_zero=True)
-        _check_positive("sigma2", self.sigma2, _FIELD_UNITS["sigma2"], allow_zero=True)
-        _check_positive("fc", self.fc, _FIELD_UNITS["fc"], allow_zero=True)
-        _check_positive("fs", self.fs, _FIELD_UNITS["fs"])
-        _check_positive("vs", self.vs, _FIELD_UNITS["vs"])
-        _check_positive("delta", self.delta, _FIELD_UNITS["delta"])
+        positive("sigma0", self.sigma0, _FIELD_UNITS["sigma0"])
+        nonnegative("sigma1", self.sigma1, _FIELD_UNITS["sigma1"])
+        nonnegative("sigma2", self.sigma2, _FIELD_UNITS["sigma2"])
+        nonnegative("fc", self.fc, _FIELD_UNITS["fc"])
+        positive("fs", self.fs, _FIELD_UNITS["fs"])
+        positive("vs", self.vs, _FIELD_UNITS["vs"])
+        positive("delta", self.delta, _FIELD_UNITS["delta"])
         if self.fs < self.fc:
             raise ValueError(
-                f"fs must be >= fc [N]: got fs={_fmt(self.fs)} < fc={_fmt(self.fc)}"
+                f"fs must be >= fc [N]: got fs={fmt(self.fs)} < fc={fmt(self.fc)}"
             )
         for name in ("fc_neg", "sigma2_neg"):
             val = getattr(self, name)
             if val is not None:
-                _check_positive(name, val, _FIELD_UNITS[name], allow_zero=True)
+                nonnegative(name, val, _FIELD_UNITS[name])
         for name in ("fs_neg", "vs_neg"):
             val = getattr(self, name)
             if val is not None:
-                _check_positive(name, val, _FIELD_UNITS[name])
+                positive(name, val, _FIELD_UNITS[name])
         if self.fs_negative < self.fc_negative:
             raise ValueError(
-                f"fs_neg must be >= fc_neg [N]: got fs_neg={_fmt(self.fs_negative)} < "
-                f"fc_neg={_fmt(self.fc_negative)}"
+                f"fs_neg must be >= fc_neg [N]: got fs_neg={fmt(self.fs_negative)} < "
+                f"fc_neg={fmt(self.fc_negative)}"
             )
 
     # effective negative-side values -------------------------------------------------
@@ -375,13 +351,13 @@ def validate_time_series(
         raise ValueError(f"t must have at least 2 samples, got {tt.size}")
     bad = np.flatnonzero(~np.isfinite(tt))
     if bad.size:
-        raise ValueError(f"t[{bad[0]}] is not finite ({_fmt(tt[bad[0]])})")
+        raise ValueError(f"t[{bad[0]}] is not finite ({fmt(tt[bad[0]])})")
     dt = np.diff(tt)
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         i = int(bad[0]) + 1
         raise ValueError(
-            f"t must be strictly increasing: t[{i}]={_fmt(tt[i])} <= t[{i - 1}]={_fmt(tt[i - 1])}"
+            f"t must be strictly increasing: t[{i}]={fmt(tt[i])} <= t[{i - 1}]={fmt(tt[i - 1])}"
         )
     out: dict[str, FloatArray] = {}
     for name, sig in signals.items():
@@ -396,7 +372,7 @@ def validate_time_series(
             )
         bad = np.flatnonzero(~np.isfinite(s))
         if bad.size:
-            raise ValueError(f"{name}[{bad[0]}] is not finite ({_fmt(s[bad[0]])})")
+            raise ValueError(f"{name}[{bad[0]}] is not finite ({fmt(s[bad[0]])})")
         out[name] = s
     return tt, out
 
@@ -596,8 +572,8 @@ class LuGre:
     def __init__(self, params: LuGreParams, *, rtol: float = 1e-10, atol: float = 1e-10):
         if not isinstance(params, LuGreParams):
             raise TypeError(f"params must be a LuGreParams, got {type(params).__name__}")
-        _check_positive("rtol", rtol, "1")
-        _check_positive("atol", atol, "1")
+        positive("rtol", rtol, "1")
+        positive("atol", atol, "1")
         self.params = params
         self.rtol = float(rtol)
         self.atol = float(atol)
@@ -648,7 +624,7 @@ class LuGre:
         Emits :class:`LuGrePassivityWarning` (does not refuse) when σ1 exceeds the passivity
         bound of Barabanov & Ortega (2000), σ1 <= 4 σ2 Fc / (Fs − Fc).
         """
-        _check_positive("mass", mass, "kg")
+        positive("mass", mass, "kg")
         p = self.params
         bounds = []
         for fc, fs, s2 in (
@@ -699,7 +675,7 @@ class LuGre:
         """
         tt, sig = validate_time_series(t, v=v)
         vv = sig["v"]
-        _check_finite_scalar("z0", z0, "m")
+        real("z0", z0, "m")
         p = self.params
         zs = max(p.fs, p.fs_negative) / p.sigma0
         integ = _interval_integrator("velocity", self._key(), self.rtol, self.atol)
@@ -743,9 +719,9 @@ class LuGre:
         """
         tt, sig = validate_time_series(t, force=force)
         fa = sig["force"]
-        _check_positive("mass", mass, "kg")
+        positive("mass", mass, "kg")
         for name, val, unit in (("x0", x0, "m"), ("v0", v0, "m/s"), ("z0", z0, "m")):
-            _check_finite_scalar(name, val, unit)
+            real(name, val, unit)
         p = self.params
         zs = max(p.fs, p.fs_negative) / p.sigma0
         vsc = min(p.vs, p.vs_negative)

@@ -24,7 +24,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign.controllers.base import DiscreteController, check_choice_int
+from smcdesign._validate import integer_choice, real
+from smcdesign.controllers.base import DiscreteController
 from smcdesign.plant import PlantModel
 from smcdesign.simulate import SimResult, check_finite, default_substeps, rk4_step
 
@@ -58,16 +59,10 @@ class Instruments:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def real(v: object) -> bool:
-            return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
-
-        for name, unit in (("quantization", "m"), ("noise_std", "m")):
-            val = getattr(self, name)
-            if not (real(val) and math.isfinite(val) and val >= 0):
-                raise ValueError(f"{name} must be finite and >= 0 [{unit}], got {val!r}")
-        check_choice_int("delay", self.delay, (0, 1))
-        if not (real(self.u_max) and math.isfinite(self.u_max) and self.u_max > 0):
-            raise ValueError(f"u_max must be finite and > 0 [V], got {self.u_max!r}")
+        for name in ("quantization", "noise_std"):
+            real(name, getattr(self, name), "m", minimum=0.0, what="finite and >= 0")
+        integer_choice("delay", self.delay, (0, 1))
+        real("u_max", self.u_max, "V", minimum=0.0, strict=True, what="finite and > 0")
         if not isinstance(self.seed, numbers.Integral) or isinstance(self.seed, (bool, np.bool_)):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 

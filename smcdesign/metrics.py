@@ -37,6 +37,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as sps
 
+from smcdesign._validate import positive, real
+
 __all__ = [
     "GainStatistics",
     "TrackingMetrics",
@@ -101,19 +103,11 @@ def _time(t: ArrayLike) -> FloatArray:
 
 
 def _real(name: str, value: object, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number in {unit}, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {out!r} {unit}")
-    return out
+    return real(name, value, unit, unit_suffix=True)
 
 
 def _positive(name: str, value: object, unit: str) -> float:
-    out = _real(name, value, unit)
-    if out <= 0.0:
-        raise ValueError(f"{name} must be > 0 {unit}, got {out!r} {unit}")
-    return out
+    return positive(name, value, unit, unit_suffix=True)
 
 
 def _from_mask(t: FloatArray, t_start: float | None) -> NDArray[np.bool_]:
@@ -277,9 +271,7 @@ def tracking_lag(
     tt = _time(t)
     x0 = _signal("r", r, "m", tt.size)
     z0 = _signal("y", y, "m", tt.size)
-    tol = _real("peak_tolerance", peak_tolerance, "(dimensionless)")
-    if tol < 0.0:
-        raise ValueError(f"peak_tolerance must be >= 0 (dimensionless), got {tol!r}")
+    tol = real("peak_tolerance", peak_tolerance, "(dimensionless)", minimum=0.0, unit_suffix=True)
     n = tt.size
     dt, (x, z) = _uniform(tt, x0, z0)
     if max_lag is None:

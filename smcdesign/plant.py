@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +24,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from smcdesign._validate import fmt, real
 from smcdesign.friction import LuGreParams, lugre_rhs
 
 __all__ = [
@@ -40,13 +40,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-def _fmt(value: Any) -> str:
-    """repr of a value for messages; numpy scalars print as plain Python numbers."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return repr(float(value))
-    return repr(value)
-
 
 _UNITS = {
     "j_rot": "kg·m²",
@@ -106,18 +99,9 @@ class BallScrewParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            val = getattr(self, f.name)
-            unit = _UNITS[f.name]
-            if not isinstance(val, numbers.Real) or isinstance(val, bool):
-                raise ValueError(f"{f.name} must be a real number [{unit}], got {_fmt(val)}")
-            if not math.isfinite(val):
-                raise ValueError(f"{f.name} must be finite [{unit}], got {_fmt(val)}")
-            if f.name in ("b_f", "b_nut"):
-                if val < 0:
-                    raise ValueError(f"{f.name} must be >= 0 [{unit}], got {_fmt(val)}")
-            elif val <= 0:
-                raise ValueError(f"{f.name} must be > 0 [{unit}], got {_fmt(val)}")
-            object.__setattr__(self, f.name, float(val))
+            val = real(f.name, getattr(self, f.name), _UNITS[f.name], minimum=0.0,
+                       strict=f.name not in ("b_f", "b_nut"))
+            object.__setattr__(self, f.name, val)
 
     @property
     def inertia(self) -> float:
@@ -227,8 +211,7 @@ class PlantModel:
 
     def initial_state(self, slide_position: float = 0.0) -> FloatArray:
         """Equilibrium state at rest with the slide at ``slide_position`` [m], z = 0."""
-        if not (isinstance(slide_position, numbers.Real) and math.isfinite(slide_position)):
-            raise ValueError(f"slide_position must be finite [m], got {_fmt(slide_position)}")
+        real("slide_position", slide_position, "m")
         x = np.zeros(self.nx)
         theta = slide_position / self.mech.lead
         x[0] = theta
@@ -245,7 +228,7 @@ class PlantModel:
         if bad.size:
             raise ValueError(f"x0[{bad[0]}] ({self.states[bad[0]]}) is not finite")
         if not math.isfinite(float(u0)):
-            raise ValueError(f"u0 must be a finite torque [N·m], got {_fmt(u0)}")
+            raise ValueError(f"u0 must be a finite torque [N·m], got {fmt(u0)}")
         return x0v
 
     def state_jacobian(self, x0: ArrayLike | None = None, u0: float = 0.0) -> FloatArray:
@@ -302,7 +285,7 @@ class PlantModel:
         if friction in ("presliding", "none") and abs(x0v[iw]) > 0:
             raise ValueError(
                 f"friction={friction!r} linearises at rest: x0[omega] must be 0, "
-                f"got {_fmt(x0v[iw])} rad/s (use friction='exact' while sliding)"
+                f"got {fmt(x0v[iw])} rad/s (use friction='exact' while sliding)"
             )
         # At v = 0 the CasADi Jacobian of the LuGre model is the small-motion limit
         # (∂ż/∂v = 1, ∂F/∂z = σ0, ∂F/∂v = σ1 + σ2: CasADi differentiates |v| to sign(0) = 0),

@@ -46,6 +46,8 @@ from typing import Any, ClassVar, Final, Literal, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from smcdesign._validate import positive, real
+
 __all__ = [
     "Reference",
     "Step",
@@ -73,22 +75,11 @@ _SCURVE_ORDERS: Final = (5, 7)
 # --------------------------------------------------------------------------------------------
 def _finite_real(owner: str, name: str, value: object, unit: str) -> float:
     """Return ``value`` as a float, raising ``ValueError`` unless it is a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(
-            f"{owner}.{name} must be a real number in {unit}, got {value!r} "
-            f"of type {type(value).__name__}"
-        )
-    out = float(value)
-    if not math.isfinite(out):
-        raise ValueError(f"{owner}.{name} must be finite, got {out!r} {unit}")
-    return out
+    return real(name, value, unit, owner=owner, unit_suffix=True)
 
 
 def _positive_real(owner: str, name: str, value: object, unit: str) -> float:
-    out = _finite_real(owner, name, value, unit)
-    if out <= 0.0:
-        raise ValueError(f"{owner}.{name} must be > 0 {unit}, got {out!r} {unit}")
-    return out
+    return positive(name, value, unit, owner=owner, unit_suffix=True)
 
 
 def _time_array(t: ArrayLike) -> FloatArray:

@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._io import atomic_write_text
+from smcdesign._validate import fmt, real
 from smcdesign.plant import PlantModel
 
 __all__ = [
@@ -80,13 +81,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _fmt(value: Any) -> str:
-    """repr of a value for messages; numpy scalars print as plain Python numbers."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return repr(float(value))
-    return repr(value)
 
 
 #: The paper's 5 kHz control rate [s].
@@ -172,10 +166,7 @@ def _substeps_rule(model: PlantModel, T: float, rho: float, w_pos: float, w_neg:
 
 
 def _check_period(T: Any) -> float:
-    if not (isinstance(T, numbers.Real) and not isinstance(T, bool)
-            and math.isfinite(float(T)) and float(T) > 0):
-        raise ValueError(f"T must be a finite sample period > 0 [s], got {_fmt(T)}")
-    return float(T)
+    return real("T", T, "s", minimum=0.0, strict=True, what="a finite sample period > 0")
 
 
 def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = None) -> int:
@@ -199,10 +190,8 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     if max_speed is None:
         w_pos, w_neg = _steady_speeds(model, model.mech.k_u * model.mech.u_max)
     else:
-        if not (isinstance(max_speed, numbers.Real) and not isinstance(max_speed, bool)
-                and math.isfinite(max_speed) and max_speed >= 0):
-            raise ValueError(f"max_speed must be finite and >= 0 [rad/s], got {_fmt(max_speed)}")
-        w_pos = w_neg = float(max_speed)
+        w_pos = w_neg = real("max_speed", max_speed, "rad/s", minimum=0.0,
+                             what="finite and >= 0")
     return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
@@ -555,10 +544,10 @@ class Simulator:
             not isinstance(substeps, numbers.Integral) or isinstance(substeps, bool)
             or substeps < 1
         ):
-            raise ValueError(f"substeps must be an integer >= 1, got {_fmt(substeps)}")
+            raise ValueError(f"substeps must be an integer >= 1, got {fmt(substeps)}")
         for name, flag in (("refine", refine), ("jit", jit)):
             if not isinstance(flag, bool):
-                raise ValueError(f"{name} must be True or False, got {_fmt(flag)}")
+                raise ValueError(f"{name} must be True or False, got {fmt(flag)}")
         self.model: PlantModel = model
         self.T: float = T
         self.refine: bool = refine
@@ -630,22 +619,20 @@ class Simulator:
             If the screw speed reached a value at which the base substep is beyond RK4's
             stability limit for the sliding bristle mode (see :func:`check_substeps`).
         """
-        if not (isinstance(t0, numbers.Real) and not isinstance(t0, bool)
-                and math.isfinite(t0)):
-            raise ValueError(f"t0 must be a finite time [s], got {_fmt(t0)}")
+        t0 = real("t0", t0, "s", what="a finite time")
         uu = np.asarray(u, dtype=float)
         if uu.ndim != 1 or uu.size == 0:
             raise ValueError(f"u must be a non-empty 1-D array, got shape {uu.shape}")
         bad = np.flatnonzero(~np.isfinite(uu))
         if bad.size:
-            raise ValueError(f"u[{bad[0]}] is not finite ({_fmt(uu[bad[0]])})")
+            raise ValueError(f"u[{bad[0]}] is not finite ({fmt(uu[bad[0]])})")
         xs = self._x0(x0)
         n = uu.size
         substeps = self.substeps_for(uu, xs)
         run = self._run_function(substeps, self._levels(substeps, uu), n)
         xf, yk = run(xs, uu[None, :])
         x = np.vstack([xs, np.asarray(xf).T])
-        t = float(t0) + self.T * np.arange(n + 1)
+        t = t0 + self.T * np.arange(n + 1, dtype=float)
         check_finite(t, x, self.model.states)
         check_substeps(self.model, self.T, substeps, x[:, self.model.states.index("omega")])
         y = np.vstack([np.asarray(yk).T, np.asarray(self.model.h(x[-1])).ravel()])

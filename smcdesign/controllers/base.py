@@ -12,14 +12,14 @@ python-control analysis, and C code generation (:mod:`smcdesign.export`).
 
 from __future__ import annotations
 
-import math
-import numbers
 from abc import ABC, abstractmethod
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from smcdesign._validate import integer_choice, real
 
 __all__ = ["DiscreteController", "check_gain", "check_choice_int"]
 
@@ -29,23 +29,11 @@ FloatArray = NDArray[np.float64]
 def check_gain(name: str, value: float, unit: str, *, minimum: float = 0.0,
                strict: bool = True) -> float:
     """Validate a controller gain: finite and > ``minimum`` (or >= when not ``strict``)."""
-    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a real number [{unit}], got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite [{unit}], got {value!r}")
-    if strict and value <= minimum:
-        raise ValueError(f"{name} must be > {minimum:g} [{unit}], got {value!r}")
-    if not strict and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum:g} [{unit}], got {value!r}")
-    return float(value)
+    return real(name, value, unit, minimum=minimum, strict=strict)
 
 
-def check_choice_int(name: str, value: object, choices: tuple[int, ...]) -> int:
-    """Validate an integer option (bools are rejected, numpy integers accepted)."""
-    if (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))
-            or int(value) not in choices):
-        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
-    return int(value)
+#: Validate an integer option (bools are rejected, numpy integers accepted).
+check_choice_int = integer_choice
 
 
 class DiscreteController(ABC):

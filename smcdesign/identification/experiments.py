@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from smcdesign._validate import nonnegative, positive
 from smcdesign.identification.data import MeasuredData
 from smcdesign.plant import PlantModel
 from smcdesign.simulate import Simulator, default_substeps
@@ -50,19 +51,6 @@ FloatArray = NDArray[np.float64]
 
 #: Resolution of a HeNe laser interferometer with ×512 interpolation: 632.8 nm / 512 [m].
 HENE_LAMBDA_512 = 632.8e-9 / 512
-
-
-def _finite_nonneg(name: str, value: Any, unit: str) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number [{unit}], got {value!r}")
-    if value < 0:
-        raise ValueError(f"{name} must be >= 0 [{unit}], got {value!r}")
-
-
-def _finite_pos(name: str, value: Any, unit: str) -> None:
-    _finite_nonneg(name, value, unit)
-    if value == 0:
-        raise ValueError(f"{name} must be > 0 [{unit}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -90,9 +78,9 @@ class Instrument:
     seed: int | None = 0
 
     def __post_init__(self) -> None:
-        _finite_nonneg("quantization", self.quantization, "m")
-        _finite_nonneg("noise_std", self.noise_std, "m")
-        _finite_nonneg("torque_noise_std", self.torque_noise_std, "N·m")
+        nonnegative("quantization", self.quantization, "m")
+        nonnegative("noise_std", self.noise_std, "m")
+        nonnegative("torque_noise_std", self.torque_noise_std, "N·m")
         seed = self.seed
         if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
             raise ValueError(f"seed must be an integer or None, got {self.seed!r}")
@@ -115,7 +103,7 @@ class Instrument:
 def _check_common(plant: PlantModel, T: float, instrument: Instrument) -> None:
     if not isinstance(plant, PlantModel):
         raise TypeError(f"plant must be a PlantModel, got {type(plant).__name__}")
-    _finite_pos("T", T, "s")
+    positive("T", T, "s")
     if not isinstance(instrument, Instrument):
         raise TypeError(f"instrument must be an Instrument, got {type(instrument).__name__}")
 
@@ -232,8 +220,8 @@ def _record_torque(u: FloatArray, instrument: Instrument, offset: int) -> FloatA
 
 def sweep_velocities(v_min: float, v_max: float, n_per_side: int) -> FloatArray:
     """Log-spaced test velocities ``+v_min … +v_max`` then ``−v_min … −v_max`` [rad/s]."""
-    _finite_pos("v_min", v_min, "rad/s")
-    _finite_pos("v_max", v_max, "rad/s")
+    positive("v_min", v_min, "rad/s")
+    positive("v_max", v_max, "rad/s")
     if v_max < v_min:
         raise ValueError(f"v_max must be >= v_min, got {v_max!r} < {v_min!r}")
     if not isinstance(n_per_side, int) or n_per_side < 1:
@@ -305,8 +293,8 @@ def constant_velocity_sweep(
         ("average_travel", average_travel, "m"),
         ("average_time", average_time, "s"),
     ):
-        _finite_pos(name, val, unit)
-    _finite_nonneg("settle_time", settle_time, "s")
+        positive(name, val, unit)
+    nonnegative("settle_time", settle_time, "s")
     sim = _simulator(plant, T, substeps, 2.0 * float(np.max(np.abs(vel))))
     lead = plant.mech.lead
     J = _drive_inertia(plant)
@@ -393,12 +381,12 @@ def presliding_experiment(
         (measured screw angle [rad]) and ``true_position`` [rad].
     """
     _check_common(plant, T, instrument)
-    _finite_pos("hold", hold, "s")
-    _finite_nonneg("ramp_time", ramp_time, "s")
+    positive("hold", hold, "s")
+    nonnegative("ramp_time", ramp_time, "s")
     fp = plant.friction
     if amplitude is None:
         amplitude = 0.5 * min(fp.fs, fp.fs_negative)
-    _finite_pos("amplitude", amplitude, "N·m")
+    positive("amplitude", amplitude, "N·m")
     lv = np.array([0, 0.5, 1, 0.5, 0, -0.5, -1, -0.5, 0.0]) if levels is None else (
         np.asarray(levels, dtype=float).ravel()
     )
@@ -480,11 +468,11 @@ def closed_loop_trajectory(
         [N·m], held over each sample), ``reference`` [rad] and ``true_velocity`` [rad/s].
     """
     _check_common(plant, T, instrument)
-    _finite_pos("bandwidth_hz", bandwidth_hz, "Hz")
-    _finite_pos("damping", damping, "1")
-    _finite_nonneg("fade_in", fade_in, "s")
+    positive("bandwidth_hz", bandwidth_hz, "Hz")
+    positive("damping", damping, "1")
+    nonnegative("fade_in", fade_in, "s")
     if reference is None:
-        _finite_pos("duration", duration, "s")
+        positive("duration", duration, "s")
         f = np.asarray(frequencies_hz, float).ravel()
         a = np.asarray(amplitudes, float).ravel()
         if f.size == 0 or f.shape != a.shape or not (np.all(np.isfinite(f)) and np.all(f > 0)):

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from smcdesign._validate import nonnegative, positive
 from smcdesign.errors import DataError
 from smcdesign.friction import LuGreParams
 from smcdesign.identification._common import (
@@ -51,13 +52,6 @@ __all__ = ["StaticFrictionParams", "StaticFrictionResult", "StaticFrictionFit"]
 FloatArray = NDArray[np.float64]
 
 _SIDE_KEYS = ("fc", "fs", "vs", "sigma2")
-
-
-def _pos(name: str, value: float, *, allow_zero: bool) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if value < 0 or (value == 0 and not allow_zero):
-        raise ValueError(f"{name} must be {'>=' if allow_zero else '>'} 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -89,21 +83,21 @@ class StaticFrictionParams:
     sigma2_neg: float | None = None
 
     def __post_init__(self) -> None:
-        _pos("fc", self.fc, allow_zero=True)
-        _pos("fs", self.fs, allow_zero=False)
-        _pos("vs", self.vs, allow_zero=False)
-        _pos("sigma2", self.sigma2, allow_zero=True)
-        _pos("delta", self.delta, allow_zero=False)
+        nonnegative("fc", self.fc)
+        positive("fs", self.fs)
+        positive("vs", self.vs)
+        nonnegative("sigma2", self.sigma2)
+        positive("delta", self.delta)
         neg = (self.fc_neg, self.fs_neg, self.vs_neg, self.sigma2_neg)
         if any(v is None for v in neg) and any(v is not None for v in neg):
             raise ValueError("give all of fc_neg, fs_neg, vs_neg, sigma2_neg or none of them")
         if self.fs < self.fc:
             raise ValueError(f"fs must be >= fc, got fs={self.fs!r} < fc={self.fc!r}")
         if self.fc_neg is not None:
-            _pos("fc_neg", self.fc_neg, allow_zero=True)
-            _pos("fs_neg", float(self.fs_neg), allow_zero=False)  # type: ignore[arg-type]
-            _pos("vs_neg", float(self.vs_neg), allow_zero=False)  # type: ignore[arg-type]
-            _pos("sigma2_neg", float(self.sigma2_neg), allow_zero=True)  # type: ignore[arg-type]
+            nonnegative("fc_neg", self.fc_neg)
+            positive("fs_neg", float(self.fs_neg))  # type: ignore[arg-type]
+            positive("vs_neg", float(self.vs_neg))  # type: ignore[arg-type]
+            nonnegative("sigma2_neg", float(self.sigma2_neg))  # type: ignore[arg-type]
             if float(self.fs_neg) < self.fc_neg:  # type: ignore[arg-type]
                 raise ValueError(
                     f"fs_neg must be >= fc_neg, got fs_neg={self.fs_neg!r} < "
@@ -835,11 +829,11 @@ class StaticFrictionFit:
 
     # ---------------------------------------------------------------------------------
     def _check_options(self) -> None:
-        _pos("huber_threshold", self.huber_threshold, allow_zero=False)
-        _pos("delta", self.delta, allow_zero=False)
+        positive("huber_threshold", self.huber_threshold)
+        positive("delta", self.delta)
         if self.vs_guess is not None:
-            _pos("vs_guess", self.vs_guess, allow_zero=False)
-        _pos("grid_decades", self.grid_decades, allow_zero=False)
+            positive("vs_guess", self.vs_guess)
+        positive("grid_decades", self.grid_decades)
         for name in ("grid_points", "min_points_per_side", "bootstrap"):
             val = getattr(self, name)
             if not isinstance(val, int) or isinstance(val, bool) or val < 0:
