@@ -25,7 +25,7 @@ from smcdesign.references import Sine, Step
 from smcdesign.simulate import SimResult
 from smcdesign.testbed import Testbed
 
-__all__ = ["StudyResult", "run_study", "friction_map", "Ramp", "CLAIMS"]
+__all__ = ["StudyResult", "run_study", "friction_map", "sweep_to_volts", "CLAIMS"]
 
 #: Durations of the paper's tests [s] (two periods of the 2 Hz sine; 0.5 s for steps).
 SINE_DURATION = 1.0
@@ -34,6 +34,9 @@ STEP_TIME = 0.05
 #: Boundary layer of the extra (non-paper) variant [rad/s of ė + 2λe + λ²∫e]: 0.05 rad/s is
 #: 40 µm/s of slide, ~10x the velocity noise of the Kalman estimate.
 BOUNDARY_LAYER = 0.05
+#: Velocity-loop bandwidth of the Fig. 2 PI runs [Hz]: stable on the two-mass rig with the
+#: experiment's notches (100 Hz is not).
+SWEEP_BANDWIDTH_HZ = 50.0
 #: Kalman disturbance-state random walk of the extra ``*ds*`` rows [N·m per sample]:
 #: 0.5 N·m/s, the rate at which F − F̂ changes at a velocity reversal.
 DISTURBANCE_NOISE = 1e-4
@@ -41,52 +44,47 @@ DISTURBANCE_NOISE = 1e-4
 PAYLOAD = 2.0
 
 
-@dataclass(frozen=True)
-class Ramp:
-    """Constant-velocity reference r = v t [m] (for the friction-velocity runs)."""
-
-    velocity: float
-
-    def evaluate(self, t: Any) -> tuple[Any, Any, Any]:
-        tt = np.asarray(t, float)
-        return self.velocity * tt, np.full_like(tt, self.velocity), np.zeros_like(tt)
-
-
-def friction_map(
-    tb: Testbed,
-    velocities: Any = None,
-    *,
-    travel: float = 10e-6,
-    min_duration: float = 0.8,
-) -> dict[str, np.ndarray]:
+def friction_map(tb: Testbed, velocities: Any = None) -> dict[str, np.ndarray]:
     """Fig. 2: constant-velocity runs under PI velocity control; mean voltage once settled.
 
-    The PI velocity loop on the first-difference velocity is, in position terms, a PD with
-    integral action (``kp`` acts as the velocity integral, ``kd`` as the velocity
-    proportional gain). Each run lasts long enough to travel ``travel`` [m] (past the
-    presliding range), and the mean voltage over its second half is recorded.
+    The runs are :func:`smcdesign.identification.constant_velocity_sweep` on the testbed's
+    true plant through its interferometer: the same experiment whose data the static
+    friction fit uses.
+
+    Parameters
+    ----------
+    tb : Testbed
+        The rig.
+    velocities : array_like, optional
+        Slide velocities [m/s] (default ±2 … 1000 µm/s, 9 per side).
 
     Returns
     -------
     dict
-        ``velocity`` [m/s], ``volts`` [V] (mean), ``volts_std`` [V].
+        ``velocity`` (mean measured slide velocity [m/s]), ``volts`` (mean command [V]),
+        ``volts_std`` [V].
     """
+    from smcdesign.identification import Instrument, constant_velocity_sweep
+
     if velocities is None:
         mags = np.array([2, 5, 10, 20, 50, 100, 200, 500, 1000]) * 1e-6
         velocities = np.concatenate([-mags[::-1], mags])
     vel = np.asarray(velocities, float)
-    volts, spread = [], []
-    # gains found stable on the rig (flexure at 126 Hz limits the derivative action)
-    ctrl = tb.pid(kp=3e4, ki=3e6, kd=10.0, tf=4e-4)
-    loop = tb.closed_loop(ctrl)
-    for v in vel:
-        duration = max(min_duration, 2.0 * travel / abs(v))
-        res = loop.run(duration, Ramp(float(v)))
-        u = res.signals["v_cmd"]
-        half = u[u.size // 2 :]
-        volts.append(float(np.mean(half)))
-        spread.append(float(np.std(half)))
-    return {"velocity": vel, "volts": np.array(volts), "volts_std": np.array(spread)}
+    ins = Instrument(quantization=tb.instruments.quantization,
+                     noise_std=tb.instruments.noise_std, seed=tb.instruments.seed)
+    sweep = constant_velocity_sweep(tb.true_plant(), tb.T, ins, vel / tb.mech.lead,
+                                    bandwidth_hz=SWEEP_BANDWIDTH_HZ)
+    return sweep_to_volts(tb, sweep)
+
+
+def sweep_to_volts(tb: Testbed, sweep: Any) -> dict[str, np.ndarray]:
+    """Convert a sweep (screw speed [rad/s], torque [N·m]) to slide m/s and command volts."""
+    k_u = tb.mech.k_u  # the command that produced the recorded torque
+    return {
+        "velocity": np.asarray(sweep["velocity"]) * tb.mech.lead,
+        "volts": np.asarray(sweep["force"]) / k_u,
+        "volts_std": np.asarray(sweep["force_std"]) / k_u,
+    }
 
 
 @dataclass
@@ -307,11 +305,13 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     figs = out / "figures"
     result = StudyResult()
     result.extra["nominal_source"] = nominal
+    sweep = None
     if nominal == "identified":
         from smcdesign.workflow import identify_testbed
 
         ident = identify_testbed(tb)
         tb = tb.with_nominal(j_hat=ident.inertia, friction_hat=ident.friction)
+        sweep = ident.sweep
         for name, doc in (("static", ident.static_fit), ("drive", ident.drive_fit),
                           ("dynamic", ident.dynamic_fit)):
             atomic_write_text(out / "identification" / f"{name}_fit.json",
@@ -326,10 +326,12 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     }
 
     # Fig. 2: friction-velocity map; Fig. 3: open loop 100 mV
-    vels = None
-    if quick:
-        vels = np.array([-100e-6, -10e-6, 10e-6, 100e-6])
-    fmap = friction_map(tb, vels)
+    # the identification sweep is the Fig. 2 experiment; without identification run it here
+    if sweep is not None:
+        fmap = sweep_to_volts(tb, sweep)
+    else:
+        vels = np.array([-100e-6, -10e-6, 10e-6, 100e-6]) if quick else None
+        fmap = friction_map(tb, vels)
     # NaN between the two branches so the plotted curve does not join them through zero
     vgrid = np.concatenate([-np.logspace(-6, -3, 100)[::-1], [np.nan], np.logspace(-6, -3, 100)])
     from smcdesign.friction import LuGre

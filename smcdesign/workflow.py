@@ -31,6 +31,8 @@ class IdentifiedModel:
         Identified drive inertia [kg·m²].
     static_fit, drive_fit, dynamic_fit : dict
         The fit JSON documents (``to_dict()`` of each result).
+    sweep : MeasuredData or None
+        The constant-velocity sweep the static map was fitted to (paper Fig. 2 data).
     warnings : list of str
         Identification warnings raised on the way (e.g. a poorly determined vs).
     """
@@ -41,6 +43,7 @@ class IdentifiedModel:
     drive_fit: dict[str, Any]
     dynamic_fit: dict[str, Any]
     warnings: tuple[str, ...] = ()
+    sweep: Any = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict."""
@@ -117,4 +120,5 @@ def identify_testbed(
         drive_fit=drive.result_.to_dict(),
         dynamic_fit=dyn.result_.to_dict(),
         warnings=msgs,
+        sweep=sweep,
     )
