@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_savefig"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_csv", "atomic_savefig"]
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
@@ -36,6 +37,21 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_csv(
+    path: str | os.PathLike[str], columns: Mapping[str, Any], *, digits: int = 17
+) -> Path:
+    """Write equal-length numeric columns as CSV with one header row, atomically.
+
+    Values are printed with ``digits`` significant digits (17 round-trips a float64).
+    """
+    import numpy as np
+
+    data = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
+    lines = [",".join(columns)]
+    lines += [",".join(f"{x:.{digits}g}" for x in row) for row in data]
+    return atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def atomic_savefig(fig: Any, path: str | os.PathLike[str], **savefig_options: Any) -> Path:

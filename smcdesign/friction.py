@@ -380,15 +380,6 @@ def validate_time_series(
 # ---------------------------------------------------------------------------------------
 # result objects
 # ---------------------------------------------------------------------------------------
-def _write_csv_atomic(path: Any, header: list[str], columns: list[FloatArray]) -> None:
-    from smcdesign._io import atomic_write_text
-
-    data = np.column_stack(columns)
-    lines = [",".join(header)]
-    lines += [",".join(f"{x:.17g}" for x in row) for row in data]
-    atomic_write_text(path, "\n".join(lines) + "\n")
-
-
 @dataclass(frozen=True)
 class FrictionResponse:
     """Response to a prescribed velocity: samples at the input times.
@@ -416,7 +407,9 @@ class FrictionResponse:
 
     def to_csv(self, path: Any) -> None:
         """Write ``t,v,z,force`` columns (atomic)."""
-        _write_csv_atomic(path, ["t", "v", "z", "force"], [self.t, self.v, self.z, self.force])
+        from smcdesign._io import atomic_write_csv
+
+        atomic_write_csv(path, {k: getattr(self, k) for k in ("t", "v", "z", "force")})
 
     def plot(self, ax: Any = None) -> Any:
         """Friction force against velocity (hysteresis loop). Returns the axes."""
@@ -463,7 +456,9 @@ class MassResponse:
 
     def to_csv(self, path: Any) -> None:
         """Write all columns (atomic)."""
-        _write_csv_atomic(path, list(self._fields), [getattr(self, k) for k in self._fields])
+        from smcdesign._io import atomic_write_csv
+
+        atomic_write_csv(path, {k: getattr(self, k) for k in self._fields})
 
     def plot(self, ax: Any = None) -> Any:
         """Position against time. Returns the axes."""

@@ -61,7 +61,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign._io import atomic_write_text
+from smcdesign._io import atomic_write_csv
 from smcdesign._validate import fmt, real
 from smcdesign.plant import PlantModel
 
@@ -421,10 +421,7 @@ class SimResult:
         cols["torque"] = self.u
         for k, v in self.signals.items():
             cols[k] = np.asarray(v)[:n]
-        header = ",".join(cols)
-        data = np.column_stack(list(cols.values()))
-        lines = [header] + [",".join(f"{x:.12g}" for x in row) for row in data]
-        return atomic_write_text(path, "\n".join(lines) + "\n")
+        return atomic_write_csv(path, cols, digits=12)
 
     def plot(self, axes: Any = None) -> Any:
         """Slide position [µm] and torque [N·m] against time. Returns the axes."""

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign._io import atomic_write_bytes, atomic_write_text
+from smcdesign._io import atomic_write_bytes, atomic_write_csv
 from smcdesign.errors import DataError
 
 __all__ = [
@@ -185,13 +185,8 @@ class MeasuredData:
     # writing (atomic) -----------------------------------------------------------------
     def to_csv(self, path: str | Path, *, header: Mapping[str, str] | None = None) -> Path:
         """Write a CSV file with one header row; ``header`` renames roles to column names."""
-        names = [str((header or {}).get(r, r)) for r in self.roles]
-        buf = io.StringIO()
-        buf.write(",".join(names) + "\n")
-        data = np.column_stack([self.columns[r] for r in self.roles])
-        for row in data:
-            buf.write(",".join(f"{x:.10g}" for x in row) + "\n")
-        return atomic_write_text(path, buf.getvalue())
+        cols = {str((header or {}).get(r, r)): self.columns[r] for r in self.roles}
+        return atomic_write_csv(path, cols, digits=10)
 
     def to_npz(self, path: str | Path, *, header: Mapping[str, str] | None = None) -> Path:
         """Write a compressed NPZ archive of plain float arrays (atomic)."""
