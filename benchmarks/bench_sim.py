@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -67,6 +68,20 @@ def solve_ivp_loop(u: np.ndarray, method: str, rtol: float) -> np.ndarray:
     return theta
 
 
+def time_engine(build: Any, u: np.ndarray) -> tuple[Any, float, float]:
+    """(result, build + first run [s], best of 5 warm runs [s]) of ``build().simulate(u)``."""
+    t0 = time.perf_counter()
+    sim = build()
+    res = sim.simulate(u)
+    t_first = time.perf_counter() - t0
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        res = sim.simulate(u)
+        times.append(time.perf_counter() - t0)
+    return res, t_first, min(times)
+
+
 def main() -> None:
     t = T * np.arange(N)
     volts = 0.3 + 0.2 * np.sin(2 * np.pi * 2.0 * t)
@@ -77,16 +92,7 @@ def main() -> None:
     t_ref = time.perf_counter() - t0
 
     model = reduced_order_model(MECH, LuGreParams(**FRICTION))
-    t0 = time.perf_counter()
-    sim = Simulator(model, T)
-    res = sim.simulate(u)
-    t_first = time.perf_counter() - t0
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        res = sim.simulate(u)
-        times.append(time.perf_counter() - t0)
-    t_engine = min(times)
+    res, t_first, t_engine = time_engine(lambda: Simulator(model, T), u)
     err_engine = float(np.max(np.abs(res.slide_position - ref)))
 
     print(f"case: reduced-order plant + LuGre, {N} samples at {1 / T:.0f} Hz, "
@@ -124,16 +130,7 @@ def main() -> None:
           f"build: {dt / t_first:.0f}x")
 
     # optional: the same engine compiled to C (Simulator(jit=True))
-    t0 = time.perf_counter()
-    sim_jit = Simulator(model, T, jit=True)
-    res_jit = sim_jit.simulate(u)
-    t_compile = time.perf_counter() - t0
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        res_jit = sim_jit.simulate(u)
-        times.append(time.perf_counter() - t0)
-    t_jit = min(times)
+    res_jit, t_compile, t_jit = time_engine(lambda: Simulator(model, T, jit=True), u)
     err_jit = float(np.max(np.abs(res_jit.slide_position - ref)))
     print(f"engine with jit=True: compile + first run {t_compile:.1f} s; "
           f"warm {t_jit * 1e3:.2f} ms; error {err_jit * 1e9:.3e} nm; speed-up {dt / t_jit:.0f}x")

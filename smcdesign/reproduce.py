@@ -108,12 +108,11 @@ class StudyResult:
 def _metrics(res: SimResult, step: bool, t_step: float | None = None) -> dict[str, Any]:
     s = res.signals
     t = res.t[:-1]
-    m = tracking_metrics(
+    # K is logged in volts, as the paper plots it; for the fixed-gain runs it is the constant
+    return tracking_metrics(
         t, s["r"], s["y"], s["v_cmd"], s.get("K"), step=step,
         t_step=t_step, initial=0.0 if step else None, hf_cutoff_hz=100.0,
     ).to_dict()
-    # the paper's K is a voltage; for the fixed-gain runs it is the constant
-    return m
 
 
 def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
