@@ -29,9 +29,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smcdesign.references import Sine
-from smcdesign.simulate import Simulator
-from smcdesign.testbed import Testbed
+from smcdesign.rig.testbed import Testbed
+from smcdesign.sim import Simulator
+from smcdesign.sim.references import Sine
 
 #: State scales of the two-mass plant [θ rad, ω rad/s, x1 m, v1 m/s, x2 m, v2 m/s, z rad]
 #: for a 1 µm motion (θ = x/l_p ~ 1e-3 rad); absolute tolerances are relative to these.
@@ -44,7 +44,7 @@ REF_ATOL = 1e-15 * SCALE
 
 def scipy_closed_loop(loop, reference, n: int, seed: int, method: str = "RK45",
                       rtol: float = RK45_RTOL, atol=RK45_ATOL) -> dict[str, np.ndarray]:
-    """The loop of :mod:`smcdesign.loop`, sample by sample, plant integrated by solve_ivp."""
+    """The loop of :mod:`smcdesign.sim.closedloop`, sample by sample, plant integrated by solve_ivp."""
     plant, ctrl, ins, T = loop.plant, loop.controller, loop.instruments, loop.T
     tk = T * np.arange(n)
     ref = np.vstack(reference.evaluate(tk))

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smcdesign.friction import LuGreParams
-from smcdesign.plant import BallScrewParams, reduced_order_model
-from smcdesign.simulate import Simulator
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.sim import Simulator
 
 T = 2e-4
 N = 5000

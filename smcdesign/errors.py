@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-__all__ = ["SmcDesignError", "DataError", "ConfigError"]
+__all__ = [
+    "SmcDesignError",
+    "DataError",
+    "ConfigError",
+    "ModelError",
+    "FitError",
+    "SolverError",
+    "NonFiniteStateError",
+]
 
 
 class SmcDesignError(Exception):
@@ -15,3 +23,19 @@ class DataError(SmcDesignError, ValueError):
 
 class ConfigError(SmcDesignError, ValueError):
     """Bad study/testbed configuration: names the file, table and key."""
+
+
+class ModelError(SmcDesignError, ValueError):
+    """A model (plant, friction, controller) cannot be built or used as asked."""
+
+
+class FitError(SmcDesignError, ValueError):
+    """The data cannot determine what a fit was asked for (names the parameter and why)."""
+
+
+class SolverError(SmcDesignError, RuntimeError):
+    """A numerical solver (IPOPT, a conic solver, an integrator) failed: not bad input."""
+
+
+class NonFiniteStateError(SmcDesignError, FloatingPointError):
+    """A simulated state became NaN or infinite; the message names the step and time."""

@@ -22,10 +22,10 @@ from smcdesign.analysis import (
     stability_map,
 )
 from smcdesign.controllers import SlidingModeController, SMCParams, design_kalman
-from smcdesign.friction import LuGreParams
-from smcdesign.loop import ClosedLoop, Instruments
-from smcdesign.plant import BallScrewParams, reduced_order_model, two_mass_model
-from smcdesign.references import Step
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model, two_mass_model
+from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim.references import Step
 
 T = 2e-4
 NOMINAL = LuGreParams(sigma0=25.0, sigma1=0.03, sigma2=0.004, fc=0.025, fs=0.033, vs=0.02)

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from smcdesign import testbed as tbmod
 from smcdesign.controllers import (
     KalmanEstimator,
     PIDController,
@@ -25,10 +24,11 @@ from smcdesign.controllers import (
     lugre_observer_update,
     sliding_surface,
 )
-from smcdesign.friction import LuGreParams
-from smcdesign.loop import ClosedLoop, Instruments
-from smcdesign.plant import BallScrewParams, reduced_order_model
-from smcdesign.references import Sine, Step
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.rig import testbed as tbmod
+from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim.references import Sine, Step
 
 MECH = BallScrewParams()
 #: |F| <= fs = 1e-12 N·m: 1e-8 of the control torques below; σ0|v|/g = 1e3|v| is not stiff.
@@ -80,7 +80,7 @@ def reference_step(p: SMCParams, xc: np.ndarray, y: float, ref: np.ndarray):
     ed = ref[1] / p.lead - w
     e_int_n = e_int + T * e
     S = p.j_hat * (ed + 2 * p.lam * e + p.lam**2 * e_int_n)
-    zn, fh = _observer(z, w, p.friction, T) if p.friction is not None else (z, 0.0)
+    zn, fh = _observer(z, w, p.friction.params, T) if p.friction is not None else (z, 0.0)
     u_eq = p.j_hat * ref[2] / p.lead + fh + p.j_hat * (2 * p.lam * ed + p.lam**2 * e)
     if p.gain == "fixed":
         K, um = p.K * p.k_u, p.j_hat * acc + fh

@@ -24,9 +24,9 @@ from smcdesign.design import (
     with_inertia,
 )
 from smcdesign.errors import ConfigError
-from smcdesign.friction import LuGre, LuGreParams
-from smcdesign.plant import BallScrewParams, two_mass_model
-from smcdesign.references import Sine
+from smcdesign.friction.lugre import LuGre, LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.sim.references import Sine
 
 NOMINAL = LuGreParams(sigma0=25.0, sigma1=0.03, sigma2=0.004, fc=0.025, fs=0.033, vs=0.02)
 

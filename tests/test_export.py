@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from smcdesign import __version__, cli, cli_commands
+from smcdesign import __version__, cli
 from smcdesign.design import (
     DEFAULT_STUDY,
     GAIN_COLUMNS,
@@ -19,7 +19,7 @@ from smcdesign.design import (
     design_point,
     load_study,
 )
-from smcdesign.export import (
+from smcdesign.export.ccode import (
     C_FLAGS,
     compile_c,
     find_c_compiler,
@@ -29,8 +29,8 @@ from smcdesign.export import (
     generate_controller_c,
     write_gain_table,
 )
-from smcdesign.loop import ClosedLoop
-from smcdesign.references import Sine
+from smcdesign.sim.closedloop import ClosedLoop
+from smcdesign.sim.references import Sine
 
 STRICT = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
@@ -200,7 +200,7 @@ def test_generated_code_renamed_function_compiles(tmp_path, study):
 # ---------------------------------------------------------------------------------------
 @pytest.fixture()
 def main(monkeypatch):
-    monkeypatch.setattr(cli_commands, "COMMAND_MODULES", ("smcdesign.analysis_cli",))
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("smcdesign.cli.design",))
     return cli.main
 
 

@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 
 from smcdesign.errors import DataError
-from smcdesign.friction import LuGreParams
+from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification import (
     DriveFit,
     IdentificationWarning,
+)
+from smcdesign.plants.ballscrew import reduced_order_model, two_mass_model
+from smcdesign.rig.experiments import (
     Instrument,
     closed_loop_trajectory,
 )
-from smcdesign.plant import reduced_order_model, two_mass_model
 
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
                    fc_neg=0.021, fs_neg=0.028)

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import pytest
 
-from smcdesign.friction import LuGreParams
+from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification import (
     DynamicFrictionFit,
-    Instrument,
     StaticFrictionFit,
     StaticFrictionParams,
-    constant_velocity_sweep,
     initial_guess,
+)
+from smcdesign.plants.ballscrew import reduced_order_model
+from smcdesign.rig.experiments import (
+    Instrument,
+    constant_velocity_sweep,
     presliding_experiment,
     sweep_velocities,
 )
-from smcdesign.plant import reduced_order_model
 
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
                    fc_neg=0.021, fs_neg=0.028)

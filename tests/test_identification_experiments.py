@@ -8,17 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smcdesign.friction import LuGreParams
-from smcdesign.identification import (
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.identification import load_data
+from smcdesign.plants.ballscrew import reduced_order_model, two_mass_model
+from smcdesign.rig.experiments import (
+    HENE_LAMBDA_512,
     Instrument,
     closed_loop_trajectory,
     constant_velocity_sweep,
-    load_data,
     presliding_experiment,
     sweep_velocities,
 )
-from smcdesign.identification.experiments import HENE_LAMBDA_512
-from smcdesign.plant import reduced_order_model, two_mass_model
 
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
                    fc_neg=0.021, fs_neg=0.028)

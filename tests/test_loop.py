@@ -1,4 +1,4 @@
-"""Tests for smcdesign.loop: instruments (quantization, seeded noise, delay, saturation), the
+"""Tests for smcdesign.sim.closedloop: instruments (quantization, seeded noise, delay, saturation), the
 compiled loop against a plain per-sample Python loop, an exact discrete-time recursion, and
 reproducibility."""
 
@@ -10,18 +10,18 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from smcdesign import testbed as tbmod
 from smcdesign.controllers import (
     PIDController,
     PIDParams,
     SlidingModeController,
     SMCParams,
 )
-from smcdesign.friction import LuGreParams
-from smcdesign.loop import ClosedLoop, Instruments
-from smcdesign.plant import BallScrewParams, reduced_order_model
-from smcdesign.references import Sine, Step
-from smcdesign.simulate import Simulator
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.rig import testbed as tbmod
+from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim.openloop import Simulator
+from smcdesign.sim.references import Sine, Step
 
 #: Friction small enough to be irrelevant: |F| <= fs = 1e-12 N·m against control torques
 #: of ~1e-4 N·m (relative 1e-8), and σ0|v|/g = 1e3|v| keeps the bristle ODE non-stiff.
@@ -35,7 +35,7 @@ def tb() -> tbmod.Testbed:
 
 
 def python_loop(loop: ClosedLoop, reference, n: int, seed: int) -> dict[str, np.ndarray]:
-    """The loop of :mod:`smcdesign.loop` written out sample by sample in Python.
+    """The loop of :mod:`smcdesign.sim.closedloop` written out sample by sample in Python.
 
     Same noise draw (``default_rng(seed).normal(0, std, n)``), same quantizer, the numeric
     ``controller.step`` and the plant's ZOH step ``Simulator.step``.

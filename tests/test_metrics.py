@@ -1,4 +1,4 @@
-"""Tests for smcdesign.metrics against closed-form references."""
+"""Tests for smcdesign.sim.metrics against closed-form references."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from smcdesign.metrics import (
+from smcdesign.sim.metrics import (
     GainStatistics,
     TrackingMetrics,
     chatter_total_variation,
@@ -537,7 +537,7 @@ def test_tracking_lag_of_a_two_period_sine_is_not_a_full_period() -> None:
     """Regression: over 1 s of a 2 Hz sine whose start carries a decaying 40 Hz ripple (a
     controller's start-up transient), searching lags up to half the record found one
     period (0.5 s) instead of the 0.2 ms delay; the default search is a tenth of it."""
-    from smcdesign.metrics import tracking_lag
+    from smcdesign.sim.metrics import tracking_lag
 
     t = np.arange(5000) * 2e-4
     r = 1e-6 * np.sin(2 * np.pi * 2.0 * t)

@@ -17,8 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smcdesign.friction import LuGreParams
-from smcdesign.plant import (
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import (
     BallScrewParams,
     rad_to_slide_um,
     reduced_order_model,
@@ -27,7 +27,7 @@ from smcdesign.plant import (
     two_mass_model,
     volts_to_torque,
 )
-from smcdesign.simulate import Simulator
+from smcdesign.sim.openloop import Simulator
 
 
 # ---------------------------------------------------------------------------------------
@@ -166,10 +166,13 @@ def test_mech_dict_round_trip_and_errors(mech):
 
 
 def test_model_construction_errors(mech):
-    with pytest.raises(ValueError, match="friction must be a LuGreParams"):
+    with pytest.raises(ValueError, match="friction must be a friction model"):
         reduced_order_model(mech)
-    with pytest.raises(TypeError, match="friction must be a LuGreParams, got dict"):
-        two_mass_model(mech, {"sigma0": 1.0})  # type: ignore[arg-type]
+    # a config table is accepted, and checked like one
+    with pytest.raises(ValueError, match="missing LuGre parameter field"):
+        two_mass_model(mech, {"sigma0": 1.0})
+    with pytest.raises(TypeError, match="friction must be a FrictionModel .* got object"):
+        two_mass_model(mech, object())
 
 
 # ---------------------------------------------------------------------------------------
@@ -208,7 +211,7 @@ def test_initial_state_is_an_equilibrium(reduced, two_mass, mech_raw):
         assert_allclose(model.dynamics(0.0, x0, [0.0]), 0.0, atol=1e-9)
     x0 = two_mass.initial_state(1.2e-3)
     assert x0[0] == pytest.approx(1.2e-3 / mech_raw["lead"], rel=1e-15)
-    with pytest.raises(ValueError, match=r"slide_position must be finite \[m\], got nan"):
+    with pytest.raises(ValueError, match=r"position must be finite \[m\], got nan"):
         reduced.initial_state(math.nan)
 
 
@@ -302,7 +305,7 @@ def test_exact_linearisation_while_sliding(reduced, two_mass, mech_raw, testbed_
 def test_linearise_errors(reduced):
     x = reduced.initial_state()
     x[1] = 0.1
-    with pytest.raises(ValueError, match=r"x0\[omega\] must be 0, got 0\.1"):
+    with pytest.raises(ValueError, match=r"x0\[omega\] \(the drive velocity\) must be 0, got 0\.1"):
         reduced.linearize(x)
     with pytest.raises(ValueError, match=r"friction must be .*got 'coulomb'"):
         reduced.linearize(friction="coulomb")

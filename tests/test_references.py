@@ -1,4 +1,4 @@
-"""Tests for smcdesign.references: closed-form values, finite-difference derivative checks,
+"""Tests for smcdesign.sim.references: closed-form values, finite-difference derivative checks,
 serialisation round trips and validation."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smcdesign.references import (
+from smcdesign.sim.references import (
     Reference,
     SCurve,
     SCurveOrder,

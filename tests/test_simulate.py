@@ -16,8 +16,8 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from smcdesign.plant import BallScrewParams, two_mass_model
-from smcdesign.simulate import (
+from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.sim import (
     NonFiniteStateError,
     SimResult,
     Simulator,

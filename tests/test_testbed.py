@@ -1,4 +1,4 @@
-"""Tests for smcdesign.testbed: the bundled rig config, controllers built from nominal values
+"""Tests for smcdesign.rig.testbed: the bundled rig config, controllers built from nominal values
 only, the open-loop behaviour the config is calibrated to (paper Figs. 2 and 3), and
 configuration errors."""
 
@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from smcdesign import testbed as tbmod
 from smcdesign.errors import ConfigError
-from smcdesign.friction import LuGreParams
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.rig import testbed as tbmod
 
 T_RAMP, T_HOLD = 2.0, 0.5  # slow ramp (see _ramp_hold), then hold [s]
 
@@ -47,15 +47,15 @@ def test_nominal_mechanics_have_the_nominal_inertia(tb):
     assert nm.inertia == pytest.approx(tb.j_hat, rel=1e-12)
     assert nm.k_u == tb.k_u_hat
     assert tb.true_plant().name == "two_mass"
-    assert tb.true_plant().friction == tb.friction
-    assert tb.nominal_plant().friction == tb.friction_hat
+    assert tb.true_plant().friction.params == tb.friction
+    assert tb.nominal_plant().friction.params == tb.friction_hat
 
 
 def test_controllers_are_built_from_nominal_values_only(tb):
     c = tb.smc()
     p = c.params
     assert p.j_hat == tb.j_hat != tb.mech.inertia
-    assert p.friction == tb.friction_hat != tb.friction
+    assert p.friction.params == tb.friction_hat != tb.friction
     assert p.k_u == tb.k_u_hat
     assert (p.delay, p.u_max, p.T) == (tb.instruments.delay, tb.instruments.u_max, tb.T)
     assert p.kalman is not None and p.kalman.T == tb.T
@@ -67,7 +67,7 @@ def test_controllers_are_built_from_nominal_values_only(tb):
     np.testing.assert_allclose(p.kalman.A, kf_nom.A, rtol=1e-12, atol=1e-14)
     assert not np.allclose(p.kalman.A, kf_true.A, rtol=1e-6, atol=0)
     pid = tb.pid(kp=1e4, feedforward=True)
-    assert pid.params.friction == tb.friction_hat
+    assert pid.params.friction.params == tb.friction_hat
 
 
 def test_with_nominal_replaces_only_the_controller_side(tb):
@@ -75,7 +75,7 @@ def test_with_nominal_replaces_only_the_controller_side(tb):
     tb2 = tb.with_nominal(j_hat=7.0e-5, friction_hat=ident)
     assert tb2.j_hat == 7.0e-5 and tb2.friction_hat == ident
     assert tb2.mech == tb.mech and tb2.friction == tb.friction
-    assert tb2.smc(kalman=False).params.friction == ident
+    assert tb2.smc(kalman=False).params.friction.params == ident
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,8 +6,8 @@ A controller maps, once per sample k,
 
 with ``y`` the measured slide position [m], ``ref = (r, r_dot, r_ddot)`` the slide reference
 [m, m/s, m/s²] and ``v`` the command voltage [V] sent to the DAC. Because the step is a CasADi
-expression, one definition serves the compiled closed-loop engine (:mod:`smcdesign.loop`),
-python-control analysis, and C code generation (:mod:`smcdesign.export`).
+expression, one definition serves the compiled closed-loop engine (:mod:`smcdesign.sim.closedloop`),
+python-control analysis, and C code generation (:mod:`smcdesign.export.ccode`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign._validate import integer_choice, real
+from smcdesign._core.validate import integer_choice, real
 
 __all__ = ["DiscreteController", "check_gain", "check_choice_int"]
 
@@ -60,6 +60,15 @@ class DiscreteController(ABC):
     @abstractmethod
     def initial_state(self, y0: float = 0.0) -> FloatArray:
         """Controller state for a loop that starts at rest with measured position ``y0`` [m]."""
+
+    def linearization_state(self, velocity: float) -> FloatArray:
+        """Controller state at rest whose velocity estimate is ``velocity`` (drive units/s).
+
+        Analysis linearises the step there: just off zero velocity, so that |v| in a friction
+        observer is differentiated on its presliding branch. Default: the rest state.
+        """
+        del velocity
+        return np.asarray(self.initial_state(0.0), float).copy()
 
     @abstractmethod
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:

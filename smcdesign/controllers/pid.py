@@ -15,8 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign.controllers.base import DiscreteController, check_gain
-from smcdesign.controllers.estimation import lugre_observer_update
-from smcdesign.friction import LuGreParams
+from smcdesign.friction import as_friction_model
 
 __all__ = ["PIDParams", "PIDController"]
 
@@ -41,8 +40,9 @@ class PIDParams:
         DAC saturation [V] (> 0).
     T : float
         Sample period [s] (> 0).
-    friction : LuGreParams or None
-        Optional LuGre feedforward (torque units), fed with the measured screw speed.
+    friction : FrictionModel, parameters of a registered model, or None
+        Optional friction feedforward (drive units), its observer fed with the measured
+        drive speed.
     k_u, lead : float
         Nominal torque gain [N·m/V] and lead [m/rad], used only with ``friction``.
     """
@@ -53,7 +53,7 @@ class PIDParams:
     tf: float = 0.0
     u_max: float = 10.0
     T: float = 2e-4
-    friction: LuGreParams | None = None
+    friction: Any = None
     k_u: float = 0.1
     lead: float = 7.958e-4
 
@@ -66,12 +66,21 @@ class PIDParams:
         check_gain("T", self.T, "s")
         check_gain("k_u", self.k_u, "N·m/V")
         check_gain("lead", self.lead, "m/rad")
+        if self.friction is not None:
+            try:
+                object.__setattr__(self, "friction", as_friction_model(self.friction))
+            except TypeError:
+                raise ValueError(
+                    "friction must be a friction model, its parameters or None, got "
+                    f"{type(self.friction).__name__}"
+                ) from None
+            except ValueError as exc:
+                raise ValueError(f"friction: {exc}") from None
 
 
 class PIDController(DiscreteController):
     """Discrete PID (see module docstring). Logs ``e`` [m], ``e_dot`` [m/s], ``F_hat`` [V]."""
 
-    state_names = ("y_prev", "e_int", "ed_f", "z_hat")
     log_names = ("e", "e_dot", "F_hat")
 
     def __init__(self, params: PIDParams, name: str = "pid"):
@@ -80,22 +89,32 @@ class PIDController(DiscreteController):
         self.params = params
         self.T = params.T
         self.name = name
+        nz = 1 if params.friction is None else params.friction.nz  # one unused without
+        znames = ("z_hat",) if nz == 1 else tuple(f"z_hat_{i + 1}" for i in range(nz))
+        self.state_names = ("y_prev", "e_int", "ed_f") + znames
 
     def initial_state(self, y0: float = 0.0) -> FloatArray:
         x = np.zeros(self.nc)
         x[0] = y0
         return x
 
+    def linearization_state(self, velocity: float) -> FloatArray:
+        """Rest with the first-difference velocity at ``velocity`` (drive units/s)."""
+        x0 = self.initial_state(0.0)
+        x0[0] = -velocity * self.T * self.params.lead
+        return x0
+
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
         p = self.params
-        y_p, e_int, ed_f, z_hat = (xc[i] for i in range(self.nc))
+        y_p, e_int, ed_f = xc[0], xc[1], xc[2]
+        z_hat = xc[3 : self.nc]
         e = ref[0] - y
         vel = (y - y_p) / p.T
         ed_raw = ref[1] - vel
         alpha = p.T / (p.tf + p.T)
         ed_n = ed_f + alpha * (ed_raw - ed_f)
         if p.friction is not None:
-            z_n, f_hat = lugre_observer_update(z_hat, vel / p.lead, p.friction, p.T)
+            z_n, f_hat = p.friction.observer_update(z_hat, vel / p.lead, p.T)
             ff = f_hat / p.k_u
         else:
             z_n, ff = z_hat, 0.0 * y

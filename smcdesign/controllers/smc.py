@@ -37,8 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign.controllers.base import DiscreteController, check_choice_int, check_gain
-from smcdesign.controllers.estimation import KalmanEstimator, lugre_observer_update
-from smcdesign.friction import LuGreParams
+from smcdesign.controllers.frontends import KalmanEstimator
+from smcdesign.friction import FrictionModel, as_friction_model
 
 __all__ = ["SMCParams", "SlidingModeController", "sliding_surface"]
 
@@ -81,8 +81,10 @@ class SMCParams:
     K_max : float or None
         Optional clamp of the variable gain [V] (> 0); ``None`` = unbounded (the law as
         the paper states it).
-    friction : LuGreParams or None
-        Nominal friction model for F̂ (torque units); ``None`` = no friction feedforward.
+    friction : FrictionModel, parameters of a registered model, or None
+        Nominal friction model for F̂ (drive units, e.g. N·m for a screw); its
+        :meth:`~smcdesign.friction.FrictionModel.observer_update` is the observer. ``None`` =
+        no friction feedforward.
     delay : int
         Computation delay of the loop in samples (0 or 1) that the causal pairing assumes.
     u_max : float
@@ -108,7 +110,7 @@ class SMCParams:
     pairing: Pairing = "causal"
     phi: float = 0.0
     K_max: float | None = None
-    friction: LuGreParams | None = None
+    friction: Any = None
     delay: int = 1
     u_max: float = 10.0
     T: float = 2e-4
@@ -140,17 +142,28 @@ class SMCParams:
                 raise ValueError(
                     f"kalman.T={self.kalman.T!r} s differs from the controller T={self.T!r} s"
                 )
-        if self.friction is not None and not isinstance(self.friction, LuGreParams):
-            raise ValueError(
-                f"friction must be LuGreParams or None, got {type(self.friction).__name__}"
-            )
+        if self.friction is not None:
+            try:
+                object.__setattr__(self, "friction", as_friction_model(self.friction))
+            except TypeError:
+                raise ValueError(
+                    "friction must be a friction model, its parameters or None, got "
+                    f"{type(self.friction).__name__}"
+                ) from None
+            except ValueError as exc:
+                raise ValueError(f"friction: {exc}") from None
+
+    @property
+    def friction_model(self) -> FrictionModel | None:
+        """The nominal friction model (``None`` without feedforward)."""
+        return self.friction
 
 
 _STATES = (
     "theta_prev",  # measured screw angle at k-1 [rad]
     "omega_prev",  # first-difference velocity at k-1 [rad/s]
     "e_int",  # ∫e dt [rad·s]
-    "z_hat",  # LuGre observer bristle state [rad]
+    # then the friction observer's states (one unused state without friction), then:
     "u1",  # commanded (saturated) torque at k-1 [N·m]
     "u2",  # ... at k-2
     "u3",  # ... at k-3
@@ -182,7 +195,13 @@ class SlidingModeController(DiscreteController):
         self.params = params
         self.T = params.T
         nk = 0 if params.kalman is None else params.kalman.A.shape[0]
-        self.state_names = _STATES + tuple(f"xhat_{i}" for i in range(nk))
+        fm = params.friction
+        nz = 1 if fm is None else fm.nz
+        self._nz = nz
+        znames = ("z_hat",) if nz == 1 else tuple(f"z_hat_{i + 1}" for i in range(nz))
+        self.state_names = (
+            _STATES[:3] + znames + _STATES[3:] + tuple(f"xhat_{i}" for i in range(nk))
+        )
         if name is None:
             if params.gain == "fixed":
                 name = "smc"
@@ -202,20 +221,34 @@ class SlidingModeController(DiscreteController):
             for i, name in enumerate(kf.states):
                 if name in ("x1", "x2"):
                     xh[i] = y0
-            x[len(_STATES):] = xh
+            x[len(_STATES) + self._nz:] = xh
         return x
+
+    def linearization_state(self, velocity: float) -> FloatArray:
+        """Rest with the velocity estimate at ``velocity`` [rad/s]: θ̂̇ of the Kalman filter,
+        or θ_prev one sample behind so that the first difference gives ``velocity``."""
+        x0 = self.initial_state(0.0)
+        if self.params.kalman is not None:
+            x0[len(_STATES) + self._nz + 1] = velocity  # the Kalman model's 2nd state is ω
+        else:
+            x0[0] = -velocity * self.T  # (θ − θ_prev)/T = velocity
+        return x0
 
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
         p = self.params
         T = p.T
-        th_p, w_p, e_int, z_hat, u1, u2, u3, um_p, f_p = (xc[i] for i in range(len(_STATES)))
+        nz = self._nz
+        th_p, w_p, e_int = xc[0], xc[1], xc[2]
+        z_hat = xc[3 : 3 + nz]
+        u1, u2, u3, um_p, f_p = (xc[3 + nz + i] for i in range(5))
+        n0 = len(_STATES)
         kf = p.kalman
         th_d, w_d, a_d = ref[0] / p.lead, ref[1] / p.lead, ref[2] / p.lead
         if kf is None:
             th = y / p.lead
             w = (th - th_p) / T
         else:
-            x_pred = xc[len(_STATES) : self.nc]
+            x_pred = xc[n0 + self._nz : self.nc]
             x_hat = kf.correct_expr(x_pred, y)
             th = x_hat[0]
             w = x_hat[1]
@@ -225,7 +258,7 @@ class SlidingModeController(DiscreteController):
         e_int_n = e_int + T * e
         S = sliding_surface(e, e_dot, e_int_n, p.lam, p.j_hat)
         if p.friction is not None:
-            z_n, f_hat = lugre_observer_update(z_hat, w, p.friction, T)
+            z_n, f_hat = p.friction.observer_update(z_hat, w, T)
         else:
             z_n, f_hat = z_hat, 0.0 * th
         u_eq = p.j_hat * a_d + f_hat + p.j_hat * (2 * p.lam * e_dot + p.lam**2 * e)

@@ -27,16 +27,16 @@ from pathlib import Path
 import numpy as np
 
 from smcdesign import __version__
-from smcdesign._io import atomic_write_bytes, atomic_write_text
-from smcdesign.friction import LuGreParams
-from smcdesign.identification.experiments import (
+from smcdesign._core.io import atomic_write_bytes, atomic_write_text
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.rig.experiments import (
     Instrument,
     closed_loop_trajectory,
     constant_velocity_sweep,
     presliding_experiment,
     sweep_velocities,
 )
-from smcdesign.plant import BallScrewParams, reduced_order_model
 
 __all__ = ["TRUE_FRICTION", "SAMPLE_TIME", "INSTRUMENT", "make_all"]
 

@@ -6,23 +6,23 @@
   (optionally Huber-robust) least squares with cvxpy, vs profiled.
 * :class:`DynamicFrictionFit` — σ0, σ1 by output-error multiple shooting with IPOPT.
 * :class:`DriveFit` — inertia, viscous, Coulomb, offset by filtered linear least squares.
-* :mod:`~smcdesign.identification.experiments` — virtual experiments on a known plant.
+
+The estimators follow the scikit-learn contract of :mod:`~smcdesign.identification.base`
+(options in ``__init__``, ``fit(data)`` returns self and sets ``params_``, ``stderr_``,
+``residuals_``, ``result_``; :class:`NotFittedError` before that); every result is a
+:class:`FitResult` with ``success``, ``message`` and ``covariance``.
+:mod:`~smcdesign.identification.uncertainty` holds the covariance, bootstrap and jackknife
+helpers.
 """
 
 from smcdesign.identification._common import IdentificationWarning
+from smcdesign.identification.base import FitResult, NotFittedError
 from smcdesign.identification.data import MeasuredData, as_measured, load_data
 from smcdesign.identification.drive import DriveFit, DriveFitResult
 from smcdesign.identification.dynamic import (
     DynamicFrictionFit,
     DynamicFrictionResult,
     initial_guess,
-)
-from smcdesign.identification.experiments import (
-    Instrument,
-    closed_loop_trajectory,
-    constant_velocity_sweep,
-    presliding_experiment,
-    sweep_velocities,
 )
 from smcdesign.identification.static import (
     StaticFrictionFit,
@@ -43,9 +43,6 @@ __all__ = [
     "DriveFit",
     "DriveFitResult",
     "IdentificationWarning",
-    "Instrument",
-    "sweep_velocities",
-    "constant_velocity_sweep",
-    "presliding_experiment",
-    "closed_loop_trajectory",
+    "FitResult",
+    "NotFittedError",
 ]

@@ -1,9 +1,14 @@
-"""Helpers shared by the estimators: fit-JSON I/O, covariance, solver choice, plotting."""
+"""Helpers shared by the estimators: fit-JSON I/O, solver choice, metrics, plotting, warnings.
+
+Covariance, bootstrap and jackknife helpers are in :mod:`smcdesign.identification.uncertainty`.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -13,18 +18,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign import __version__
-from smcdesign._io import atomic_savefig, atomic_write_text
+from smcdesign._core.io import atomic_savefig, atomic_write_text
 from smcdesign.errors import DataError
 
 __all__ = [
     "IdentificationWarning",
-    "covariance_from_jacobian",
     "pick_solver",
     "write_json",
     "read_fit_json",
     "new_figure",
     "save_or_return",
     "fit_metrics",
+    "warn",
     "VERSION",
 ]
 
@@ -36,41 +41,7 @@ class IdentificationWarning(UserWarning):
     """A fit succeeded but something deserves attention (ill-conditioning, edge of grid...)."""
 
 
-def covariance_from_jacobian(
-    jac: FloatArray, residuals: FloatArray, weights: FloatArray | None = None
-) -> FloatArray:
-    """Gauss-Newton covariance s² (Jᵀ W J)⁻¹ with s² = Σ w r² / (Σ w − p).
-
-    ``jac`` is the Jacobian of the *model* (or residual) with respect to the parameters
-    (shape n × p). Singular directions get infinite variance (pseudo-inverse is not used
-    so that non-identifiable parameters are not silently reported as well determined).
-    """
-    n, p = jac.shape
-    w = np.ones(n) if weights is None else np.asarray(weights, float)
-    dof = float(np.sum(w)) - p
-    s2 = float(np.sum(w * residuals**2)) / dof if dof > 0 else math.inf
-    # column scaling for a well-conditioned inverse
-    colscale = np.sqrt(np.sum(w[:, None] * jac**2, axis=0))
-    colscale[colscale == 0] = 1.0
-    js = jac / colscale
-    info = js.T @ (w[:, None] * js)
-    try:
-        cond = np.linalg.cond(info)
-    except np.linalg.LinAlgError:  # pragma: no cover - defensive
-        cond = math.inf
-    if not np.isfinite(cond) or cond > 1e14:
-        cov = np.full((p, p), math.inf)
-        u, sv, vt = np.linalg.svd(info)
-        good = sv > sv[0] * 1e-14
-        inv = (vt[good].T / sv[good]) @ u[:, good].T
-        diag_ok = np.all(np.abs(vt[~good]) < 1e-8, axis=0) if np.any(~good) else np.ones(p, bool)
-        for i in np.flatnonzero(diag_ok):
-            cov[i, i] = inv[i, i]
-        return cov * s2 / np.outer(colscale, colscale)
-    return np.linalg.inv(info) * s2 / np.outer(colscale, colscale)
-
-
-def pick_solver(preferred: str | None = None, *, huber: bool = False) -> str:
+def pick_solver(preferred: str | None = None) -> str:
     """An installed cvxpy solver for a small QP/conic problem.
 
     ``preferred`` is used if installed; otherwise the first of CLARABEL, ECOS, OSQP, SCS
@@ -86,7 +57,6 @@ def pick_solver(preferred: str | None = None, *, huber: bool = False) -> str:
                 f"{', '.join(installed)}"
             )
         return preferred.upper()
-    del huber
     for name in ("CLARABEL", "ECOS", "OSQP", "SCS"):
         if name in installed:
             return name
@@ -161,9 +131,22 @@ def save_or_return(fig: Any, path: str | Path | None) -> Any:
     return fig
 
 
-def warn(msg: str, stacklevel: int = 3) -> None:
-    """Emit an :class:`IdentificationWarning` at the caller of the estimator.
+def warn(msg: str) -> None:
+    """Emit an :class:`IdentificationWarning` attributed to the caller of the estimator.
 
-    ``stacklevel`` 3 is right when called from the estimator's public method itself.
+    The warning points at the first frame outside this package (the user's ``fit(...)``
+    call, or the CLI's), however deeply inside the estimator it is raised.
     """
-    warnings.warn(msg, IdentificationWarning, stacklevel=stacklevel)
+    frame = sys._getframe(1)
+    level = 2
+    while frame.f_back is not None and _in_package(frame.f_code.co_filename):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(msg, IdentificationWarning, stacklevel=level)
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def _in_package(filename: str) -> bool:
+    return os.path.dirname(os.path.abspath(filename)) == _PACKAGE_DIR

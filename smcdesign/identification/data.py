@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign._io import atomic_write_bytes, atomic_write_csv
+from smcdesign._core.io import atomic_write_bytes, atomic_write_csv
 from smcdesign.errors import DataError
 
 __all__ = [

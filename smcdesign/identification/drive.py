@@ -51,7 +51,13 @@ from smcdesign.identification._common import (
     warn,
     write_json,
 )
-from smcdesign.identification.data import MeasuredData, as_measured
+from smcdesign.identification.base import Choice, Estimator, FitResult, Integer, Real
+from smcdesign.identification.data import MeasuredData
+from smcdesign.identification.uncertainty import (
+    block_jackknife,
+    newey_west,
+    stderr_from_covariance,
+)
 
 __all__ = ["DriveFit", "DriveFitResult"]
 
@@ -59,7 +65,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class DriveFitResult:
+class DriveFitResult(FitResult):
     """Result of a drive fit (maps to the ``drive-fit`` JSON).
 
     Attributes
@@ -81,6 +87,19 @@ class DriveFitResult:
         Samples used and samples in the data.
     cutoff_hz, deadband : float
         Filter cut-off [Hz] and dead-band [rad/s] used.
+    success : bool
+        Whether the linear least-squares solution is unique and finite: the column-scaled
+        regressor has full rank (``numpy.linalg.lstsq``'s rank, tolerance
+        ``ε·max(n, p)·σ_max``) and the coefficients are finite. An ill-conditioned but full
+        rank regressor is a success (with a warning above ``cond_threshold``; its standard
+        errors show the weak directions).
+    message : str
+        Rank and condition number; for a rank-deficient regressor the parameters that are
+        not separable; why standard errors are missing, if they are.
+    covariance : ndarray or None
+        Covariance of the coefficients in the order of the ``stderr`` keys (block jackknife,
+        or Newey-West); ``None`` when it could not be formed (a leave-one-block-out or the
+        full regressor is rank deficient), the standard errors then being ``inf``.
     """
 
     params: Mapping[str, float]
@@ -113,7 +132,7 @@ class DriveFitResult:
         return (val - k * s, val + k * s)
 
     def to_dict(self) -> dict[str, Any]:
-        """The fit JSON structure."""
+        """The fit JSON structure (``covariance`` rows/columns in the ``stderr`` key order)."""
         return {
             "kind": self.KIND,
             "smcdesign": VERSION,
@@ -125,6 +144,7 @@ class DriveFitResult:
                 "condition_number": self.condition_number, "cutoff_hz": self.cutoff_hz,
                 "deadband": self.deadband,
             },
+            **self._status_dict(),
         }
 
     def save(self, path: str | Path) -> Path:
@@ -151,46 +171,7 @@ class DriveFitResult:
         return save_or_return(fig, path)
 
 
-def _block_jackknife(X: FloatArray, y: FloatArray, blocks: NDArray[np.intp]) -> FloatArray:
-    """Delete-one-block jackknife covariance of the least-squares coefficients.
-
-    ``blocks`` labels each row with its (contiguous) block. Each block is left out in turn
-    and the fit repeated; ``V = (G − 1)/G Σ (θ₍g₎ − θ̄)(θ₍g₎ − θ̄)ᵀ`` over the G non-empty
-    blocks. Correlation of the residuals within a block is accounted for whatever its form,
-    and, unlike a sandwich estimate from the residuals, the jackknife is not biased low by
-    the residuals being orthogonal to the regressors (which matters when the effective
-    number of independent samples is small).
-    """
-    labels = np.unique(blocks)
-    g = labels.size
-    if g < 3:
-        raise np.linalg.LinAlgError("fewer than 3 non-empty blocks")
-    p = X.shape[1]
-    thetas = np.empty((g, p))
-    for i, lab in enumerate(labels):
-        keep = blocks != lab
-        Xk = X[keep]
-        if np.linalg.matrix_rank(Xk) < p:
-            raise np.linalg.LinAlgError("a leave-one-block-out regressor is rank deficient")
-        thetas[i], *_ = np.linalg.lstsq(Xk, y[keep], rcond=None)
-    dev = thetas - thetas.mean(axis=0)
-    return (g - 1) / g * (dev.T @ dev)
-
-
-def _newey_west(X: FloatArray, r: FloatArray, lag: int) -> FloatArray:
-    """HAC covariance (XᵀX)⁻¹ S (XᵀX)⁻¹ with Bartlett weights up to ``lag``."""
-    xr = X * r[:, None]
-    S = xr.T @ xr
-    for lg in range(1, min(lag, X.shape[0] - 1) + 1):
-        w = 1.0 - lg / (lag + 1.0)
-        G = xr[lg:].T @ xr[:-lg]
-        S += w * (G + G.T)
-    n, p = X.shape
-    inv = np.linalg.inv(X.T @ X)
-    return inv @ S @ inv * (n / max(n - p, 1))
-
-
-class DriveFit:
+class DriveFit(Estimator):
     """Least-squares estimator of inertia, viscous and Coulomb friction and torque offset.
 
     Parameters
@@ -234,7 +215,25 @@ class DriveFit:
         Torque residuals of the samples used [N·m].
     condition_number_ : float
     result_ : DriveFitResult
+        Also carries ``success``, ``message`` and ``covariance``.
+
+    Reading a fitted attribute before :meth:`fit` raises
+    :class:`~smcdesign.identification.base.NotFittedError`.
     """
+
+    _signals = ("time", "position", "force")
+    _options = {
+        "coulomb": Choice(("symmetric", "asymmetric")),
+        "cutoff_hz": Real(optional=True, unit="Hz"),
+        "deadband": Real(strict=False, optional=True, unit="rad/s"),
+        "cond_threshold": Real(),
+        "stderr_method": Choice(("jackknife", "newey-west")),
+        "n_blocks": Integer(3, optional=True),
+        "filter_order": Integer(1),
+        "decimate": Integer(1, optional=True),
+        "hac_lag": Integer(1, optional=True),
+    }
+    _extra_fitted = {"condition_number_": "condition_number"}
 
     def __init__(
         self,
@@ -261,32 +260,6 @@ class DriveFit:
         self.hac_lag = hac_lag
         self.cond_threshold = cond_threshold
 
-    def _check_options(self) -> None:
-        if self.coulomb not in ("symmetric", "asymmetric"):
-            raise ValueError(
-                f"coulomb must be 'symmetric' or 'asymmetric', got {self.coulomb!r}"
-            )
-        for name in ("cutoff_hz", "deadband", "cond_threshold"):
-            v = getattr(self, name)
-            if v is None:
-                continue
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            if not ok or v < 0 or (v == 0 and name != "deadband"):
-                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-        if self.stderr_method not in ("jackknife", "newey-west"):
-            raise ValueError(
-                f"stderr_method must be 'jackknife' or 'newey-west', got {self.stderr_method!r}"
-            )
-        nb = self.n_blocks
-        if nb is not None and (not isinstance(nb, int) or isinstance(nb, bool) or nb < 3):
-            raise ValueError(f"n_blocks must be an integer >= 3, got {nb!r}")
-        for name in ("filter_order", "decimate", "hac_lag"):
-            v = getattr(self, name)
-            if v is None and name != "filter_order":
-                continue
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-
     def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> DriveFit:
         """Fit to ``data`` with signals ``time`` [s], ``position`` [rad], ``force`` [N·m].
 
@@ -294,11 +267,11 @@ class DriveFit:
         -------
         self
         """
-        self._check_options()
-        md = as_measured(data, ("time", "position", "force"))
+        return super().fit(data)
+
+    def _validate(self, md: MeasuredData) -> None:
         md.check_time("time", min_samples=50)
-        t = md["time"]
-        dt = np.diff(t)
+        dt = np.diff(md["time"])
         T = float(np.median(dt))
         jitter = np.flatnonzero(np.abs(dt - T) > 1e-3 * T)
         if jitter.size:
@@ -308,6 +281,10 @@ class DriveFit:
                 f"(step {dt[i - 1]:.6g} s, median {T:.6g} s); the drive fit filters and "
                 "differentiates and needs a constant sample time"
             )
+
+    def _fit(self, md: MeasuredData) -> DriveFitResult:
+        t = md["time"]
+        T = float(np.median(np.diff(t)))
         fs = 1.0 / T
         cutoff = self.cutoff_hz if self.cutoff_hz is not None else min(fs / 20.0, 50.0)
         if cutoff >= 0.5 * fs:
@@ -371,32 +348,32 @@ class DriveFit:
                 f"drive fit: the regressor is ill-conditioned (condition number {cond:.3g} > "
                 f"{self.cond_threshold:g}); excite more acceleration/velocity variety"
             )
-        theta_s, *_ = np.linalg.lstsq(Xs, y, rcond=None)
+        theta_s, _rss, rank, _sv = np.linalg.lstsq(Xs, y, rcond=None)
         coef = theta_s / scale
         pred = X @ coef
         resid = y - pred
+        cov: FloatArray | None
+        no_stderr = ""
         try:
             if self.stderr_method == "newey-west":
                 lag = self.hac_lag or max(1, int(round(4.0 * fs / k / cutoff)))
-                cov = _newey_west(X, resid, lag)
+                cov = newey_west(X, resid, lag)
             else:
                 span = float(td[-1] - td[0]) + T
                 nb = self.n_blocks or int(min(40, max(8, span * cutoff // 2)))
                 blocks = np.minimum(((td - td[0]) / span * nb).astype(np.intp), nb - 1)
-                cov = _block_jackknife(Xs, y, blocks) / np.outer(scale, scale)
-            se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        except np.linalg.LinAlgError:
-            se = np.full(len(names), math.inf)
+                cov = block_jackknife(Xs, y, blocks) / np.outer(scale, scale)
+            stderr = stderr_from_covariance(cov, names)
+        except np.linalg.LinAlgError as exc:
+            cov = None
+            no_stderr = f"; no standard errors ({self.stderr_method}: {exc})"
+            stderr = {nm: math.inf for nm in names}
         params = {nm: float(c) for nm, c in zip(names, coef, strict=True)}
-        stderr = {nm: float(s) for nm, s in zip(names, se, strict=True)}
         if self.coulomb == "asymmetric":
             params["offset"] = 0.0
+        success, message = _status(names, Xs, int(rank), coef, cond)
         metrics = fit_metrics(y, resid)
-        self.params_ = params
-        self.stderr_ = stderr
-        self.residuals_ = resid
-        self.condition_number_ = cond
-        self.result_ = DriveFitResult(
+        return DriveFitResult(
             params=params,
             stderr=stderr,
             condition_number=cond,
@@ -412,5 +389,30 @@ class DriveFit:
             n_total=int(t.size),
             cutoff_hz=float(cutoff),
             deadband=float(db),
+            success=success,
+            message=message + no_stderr,
+            covariance=cov,
         )
-        return self
+
+
+def _status(names: list[str], Xs: FloatArray, rank: int, coef: FloatArray,
+            cond: float) -> tuple[bool, str]:
+    """``success`` and ``message`` of the linear least-squares solve.
+
+    ``rank`` is that of the column-scaled regressor ``Xs`` as found by
+    ``numpy.linalg.lstsq``; in a rank-deficient case the parameters that are not separable
+    are those with a component above 0.1 in the null space (right singular vectors of the
+    ``p − rank`` smallest singular values).
+    """
+    p = len(names)
+    if rank < p:
+        _u, _s, vt = np.linalg.svd(Xs, full_matrices=False)
+        null = np.abs(vt[rank:])
+        which = [nm for j, nm in enumerate(names) if np.any(null[:, j] > 0.1)]
+        return False, (
+            f"rank-deficient regressor (rank {rank} of {p}): {', '.join(which)} not separable "
+            "from the other terms; the minimum-norm solution is arbitrary along them"
+        )
+    if not np.all(np.isfinite(coef)):
+        return False, "the least-squares coefficients are not finite"
+    return True, f"least squares: full rank {p}, condition number {cond:.3g}"

@@ -1,9 +1,9 @@
 """Output-error fit of the dynamic LuGre parameters (σ0, σ1, optionally more) to presliding data.
 
 The model is the reduced-order drive ``J θ̈ = u − F(θ̇, z)`` with the LuGre state of
-:func:`smcdesign.friction.lugre_rhs` (the single model definition), the static map fixed
+:func:`smcdesign.friction.lugre.lugre_rhs` (the single model definition), the static map fixed
 from a static fit and the inertia J given. The input torque is held over each sample (ZOH)
-and the model is discretised by substepped RK4, like :class:`smcdesign.simulate.Simulator`.
+and the model is discretised by substepped RK4, like :class:`smcdesign.sim.openloop.Simulator`.
 
 The fit minimises the squared position error ``Σ (θ_meas,k − θ_model,k)²`` by direct
 multiple shooting: the samples are cut into intervals of ``shooting_interval`` samples,
@@ -21,7 +21,8 @@ constraints, and the free parameters are optimised as ``log(p / p_guess)``. IPOP
 Standard errors use the Gauss-Newton approximation ``s² (JᵀJ)⁻¹`` of the output-error
 Hessian, J the sensitivity of the simulated positions to the free parameters and the
 initial state; when standard errors of the static parameters are supplied, their effect is
-propagated (``S Σ_static Sᵀ`` with ``S = −(JᵀJ)⁻¹ Jᵀ J_static``).
+propagated (``S Σ_static Sᵀ`` with ``S = −(JᵀJ)⁻¹ Jᵀ J_static``; see
+:mod:`smcdesign.identification.uncertainty`).
 """
 
 from __future__ import annotations
@@ -40,18 +41,23 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from smcdesign.errors import DataError
-from smcdesign.friction import PARAM_VECTOR_ORDER, LuGreParams, lugre_rhs
+from smcdesign.friction.lugre import PARAM_VECTOR_ORDER, LuGreParams, lugre_rhs
 from smcdesign.identification._common import (
     VERSION,
-    covariance_from_jacobian,
     fit_metrics,
     new_figure,
     save_or_return,
     warn,
     write_json,
 )
+from smcdesign.identification.base import Choice, Estimator, FitResult, Integer, Real
 from smcdesign.identification.data import MeasuredData, as_measured
 from smcdesign.identification.static import StaticFrictionParams
+from smcdesign.identification.uncertainty import (
+    covariance_from_jacobian,
+    propagate_fixed_parameters,
+    stderr_from_covariance,
+)
 
 __all__ = ["DynamicFrictionFit", "DynamicFrictionResult", "initial_guess"]
 
@@ -190,7 +196,7 @@ def initial_guess(
 # result
 # ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class DynamicFrictionResult:
+class DynamicFrictionResult(FitResult):
     """Result of a dynamic friction fit (maps to the ``dynamic-friction-fit`` JSON).
 
     Attributes
@@ -219,6 +225,19 @@ class DynamicFrictionResult:
         IPOPT iterations.
     solve_time : float
         Wall time of the NLP solve [s].
+    success : bool
+        Whether IPOPT converged: ``Solve_Succeeded``, or (the problem is non-smooth at
+        rest) ``Solved_To_Acceptable_Level`` / ``Search_Direction_Becomes_Too_Small`` / a
+        flat objective over the last 5 iterations with the shooting gaps below 1e-6. False
+        when IPOPT stopped at its iteration limit (``max_iter``; the fit returns the last
+        iterate when its trajectory is continuous, and raises otherwise, as for any other
+        IPOPT failure) or the simulated positions are not finite.
+    message : str
+        IPOPT's return status and iteration count, and why the fit is not converged.
+    covariance : ndarray or None
+        Covariance of the free parameters (order of ``free`` = :attr:`param_names`):
+        Gauss-Newton ``s² (JᵀJ)⁻¹`` (initial state marginalised out), plus the propagated
+        static uncertainty when static standard errors were given (as ``stderr``).
     """
 
     params: LuGreParams
@@ -250,7 +269,7 @@ class DynamicFrictionResult:
         return (val - k * self.stderr[name], val + k * self.stderr[name])
 
     def to_dict(self) -> dict[str, Any]:
-        """The fit JSON structure."""
+        """The fit JSON structure (``covariance`` rows/columns in the ``stderr`` key order)."""
         p = self.params
         out: dict[str, Any] = {
             "kind": self.KIND,
@@ -272,6 +291,7 @@ class DynamicFrictionResult:
             "inertia": self.inertia, "iterations": self.iterations,
             "initial_guess": dict(self.initial_guess),
         }
+        out.update(self._status_dict())
         return out
 
     def save(self, path: str | Path) -> Path:
@@ -313,7 +333,7 @@ def _rk4(f: ca.Function, x: Any, u: Any, h: Any, p: Any, n: int) -> Any:
     return x
 
 
-class DynamicFrictionFit:
+class DynamicFrictionFit(Estimator):
     """Output-error estimator of σ0, σ1 (optionally more LuGre parameters).
 
     Parameters
@@ -323,7 +343,7 @@ class DynamicFrictionFit:
     inertia : float
         Drive inertia J [kg·m²] (screw coordinates), > 0.
     free : sequence of str
-        LuGre parameters to estimate (names of :data:`smcdesign.friction.PARAM_VECTOR_ORDER`),
+        LuGre parameters to estimate (names of :data:`smcdesign.friction.lugre.PARAM_VECTOR_ORDER`),
         default ``("sigma0", "sigma1")``. Negative-side names require an asymmetric map.
     initial : mapping of str to float, optional
         Starting values overriding the physically derived guesses (not modified).
@@ -355,8 +375,24 @@ class DynamicFrictionFit:
     residuals_ : ndarray
         Position residuals [rad].
     initial_guess_ : dict of str to float
+        Starting values of the free parameters (a copy: changing it changes nothing).
     result_ : DynamicFrictionResult
+        Also carries ``success``, ``message`` and ``covariance``.
+
+    Reading a fitted attribute before :meth:`fit` raises
+    :class:`~smcdesign.identification.base.NotFittedError`.
     """
+
+    _signals = ("time", "input", "position")
+    _options = {
+        "inertia": Real(unit="kg·m²"),
+        "shooting_interval": Integer(1),
+        "max_iter": Integer(1),
+        "substeps": Integer(1, optional=True),
+        "hessian": Choice(("gauss-newton", "exact")),
+        "tol": Real(),
+    }
+    _extra_fitted = {"initial_guess_": "initial_guess"}
 
     def __init__(
         self,
@@ -388,14 +424,11 @@ class DynamicFrictionFit:
         self.verbose = verbose
 
     # ---------------------------------------------------------------------------------
-    def _check_options(self) -> tuple[str, ...]:
+    def _check_more_options(self) -> None:
         if not isinstance(self.static, StaticFrictionParams):
             raise TypeError(
                 f"static must be a StaticFrictionParams, got {type(self.static).__name__}"
             )
-        j = self.inertia
-        if not isinstance(j, (int, float)) or isinstance(j, bool) or not math.isfinite(j) or j <= 0:
-            raise ValueError(f"inertia must be a finite number > 0 [kg·m²], got {j!r}")
         free = tuple(self.free)
         if not free:
             raise ValueError("free must name at least one parameter")
@@ -409,26 +442,10 @@ class DynamicFrictionFit:
             raise ValueError(f"free lists a parameter twice: {free}")
         if any(f.endswith("_neg") for f in free) and not self.static.asymmetric:
             raise ValueError("negative-side parameters can only be freed for an asymmetric map")
-        for name in ("shooting_interval", "max_iter"):
-            val = getattr(self, name)
-            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {val!r}")
-        if self.substeps is not None and (
-            not isinstance(self.substeps, int) or isinstance(self.substeps, bool)
-            or self.substeps < 1
-        ):
-            raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
-        if self.hessian not in ("gauss-newton", "exact"):
-            raise ValueError(
-                f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}"
-            )
-        if not (isinstance(self.tol, (int, float)) and self.tol > 0):
-            raise ValueError(f"tol must be > 0, got {self.tol!r}")
         if self.initial is not None:
             unknown = sorted(set(self.initial) - set(FREEABLE))
             if unknown:
                 raise ValueError(f"unknown parameter(s) in initial: {', '.join(unknown)}")
-        return free
 
     def _validate(self, md: MeasuredData) -> None:
         md.check_time("time", min_samples=20)
@@ -444,9 +461,10 @@ class DynamicFrictionFit:
         -------
         self
         """
-        free = self._check_options()
-        md = as_measured(data, ("time", "input", "position"))
-        self._validate(md)
+        return super().fit(data)
+
+    def _fit(self, md: MeasuredData) -> DynamicFrictionResult:
+        free = tuple(self.free)
         t = np.asarray(md["time"], float)
         u = np.asarray(md["input"], float)
         th = np.asarray(md["position"], float)
@@ -593,10 +611,19 @@ class DynamicFrictionFit:
              or stalled)
             and gviol < 1e-6
         )
-        if not converged:
+        iterations = int(stats.get("iter_count", -1))
+        if converged:
+            success = True
+            message = f"converged: IPOPT {status} after {iterations} iterations"
+            if status != "Solve_Succeeded":
+                message += " (accepted: non-smooth problem, objective flat, shooting gaps < 1e-6)"
+        else:
             if status != "Maximum_Iterations_Exceeded" or gviol > 1e-6:
                 raise FloatingPointError(f"dynamic fit: IPOPT failed ({status})")
             warn(f"dynamic fit: IPOPT stopped at the iteration limit ({self.max_iter})")
+            success = False
+            message = (f"not converged: IPOPT stopped at the iteration limit max_iter="
+                       f"{self.max_iter} ({status}); the estimate is its last iterate")
         xi_opt = wopt[:nf]
         if np.any(np.abs(xi_opt) > 7.9):
             warn("dynamic fit: a parameter hit its search bound (1/3000 … 3000 × guess)")
@@ -635,28 +662,30 @@ class DynamicFrictionFit:
         Jf = np.column_stack(cols)
         cov = covariance_from_jacobian(Jf, resid)
         off = 3 if self.estimate_initial_state else 0
-        se_cond = {k: float(math.sqrt(cov[off + i, off + i])) for i, k in enumerate(free)}
+        se_cond = stderr_from_covariance(cov, free, off)
         se = dict(se_cond)
+        cov_free = cov[off:, off:]
         sstd = self._static_stderr_vector(free)
         if sstd:
             names = list(sstd)
             Js = np.column_stack([col(k) for k in names])
             try:
-                S = -np.linalg.solve(Jf.T @ Jf, Jf.T @ Js)
-                cov_tot = cov + S @ np.diag([sstd[k] ** 2 for k in names]) @ S.T
-                se = {k: float(math.sqrt(cov_tot[off + i, off + i])) for i, k in enumerate(free)}
+                cov_tot = propagate_fixed_parameters(
+                    cov, Jf, Js, np.array([sstd[k] ** 2 for k in names])
+                )
+                se = stderr_from_covariance(cov_tot, free, off)
+                cov_free = cov_tot[off:, off:]
             except np.linalg.LinAlgError:
                 pass
+        if success and not np.all(np.isfinite(pred)):
+            success = False
+            message = f"not converged: the simulated positions are not finite (IPOPT {status})"
         params = LuGreParams(**{
             k: float(pfull[k]) for k in PARAM_VECTOR_ORDER
             if not (tied and k.endswith("_neg"))
         })
         metrics = fit_metrics(th, resid)
-        self.params_ = params
-        self.stderr_ = se
-        self.residuals_ = resid
-        self.initial_guess_ = dict(start)
-        self.result_ = DynamicFrictionResult(
+        return DynamicFrictionResult(
             params=params,
             stderr=se,
             stderr_conditional=se_cond,
@@ -671,10 +700,12 @@ class DynamicFrictionFit:
             r2=metrics["r2"],
             n=n,
             initial_guess=dict(start),
-            iterations=int(stats.get("iter_count", -1)),
+            iterations=iterations,
             solve_time=solve_time,
+            success=success,
+            message=message,
+            covariance=cov_free,
         )
-        return self
 
     def _static_stderr_vector(self, free: tuple[str, ...]) -> dict[str, float]:
         if not self.static_stderr:

@@ -9,13 +9,14 @@ constrained least-squares problem (``Fs >= Fc >= 0``, ``sigma2 >= 0``), optional
 Huber loss for robustness to outliers, is convex. ``vs`` is found by profiling its optimum on
 a log grid and refining with a bounded scalar minimisation (``delta`` likewise, in an outer
 loop, when ``fit_delta=True``). The many profile evaluations use a numpy/scipy solver of
-the same convex problem (exact non-negative least squares of the 3×3 reduced problem; a
-safeguarded Newton / iteratively-reweighted iteration for the Huber loss; a HiGHS linear
-programme, or IRLS for large n, for the L1 start), and the estimate at the selected vs is
-the cvxpy solution of the full problem — so a robust fit of 10⁴ points takes about a second
-instead of a cvxpy solve of the n-residual Huber problem per profile point. Standard
-errors come from the Jacobian of the full nonlinear model at the optimum (or from a robust
-pairs bootstrap on request).
+the same convex problem (the kernels of :mod:`smcdesign.identification._robust_ls`: exact
+non-negative least squares of the 3×3 reduced problem; a safeguarded Newton /
+iteratively-reweighted iteration for the Huber loss; a HiGHS linear programme, or IRLS for
+large n, for the L1 start), and the estimate at the selected vs is the cvxpy solution of the
+full problem — so a robust fit of 10⁴ points takes about a second instead of a cvxpy solve
+of the n-residual Huber problem per profile point. Standard errors come from the Jacobian of
+the full nonlinear model at the optimum (or from a robust pairs bootstrap on request, see
+:func:`smcdesign.identification.uncertainty.pairs_bootstrap`).
 """
 
 from __future__ import annotations
@@ -31,12 +32,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
-from smcdesign._validate import nonnegative, positive
+from smcdesign._core.validate import nonnegative, positive
 from smcdesign.errors import DataError
-from smcdesign.friction import LuGreParams
+from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification._common import (
     VERSION,
-    covariance_from_jacobian,
     fit_metrics,
     new_figure,
     pick_solver,
@@ -45,13 +45,40 @@ from smcdesign.identification._common import (
     warn,
     write_json,
 )
-from smcdesign.identification.data import MeasuredData, as_measured
+from smcdesign.identification._robust_ls import (
+    _L1_LP_MAX_N,
+    _huber,
+    _huber_nnls,
+    _lad_lp,
+    _residual_scale,
+    _smoothed_l1_nnls,
+    _weighted_nnls,
+)
+from smcdesign.identification.base import (
+    Estimator,
+    FitResult,
+    Integer,
+    Real,
+    check_is_fitted,
+)
+from smcdesign.identification.data import MeasuredData
+from smcdesign.identification.uncertainty import (
+    BootstrapResult,
+    covariance_from_jacobian,
+    pairs_bootstrap,
+    stderr_from_covariance,
+)
 
 __all__ = ["StaticFrictionParams", "StaticFrictionResult", "StaticFrictionFit"]
 
 FloatArray = NDArray[np.float64]
 
 _SIDE_KEYS = ("fc", "fs", "vs", "sigma2")
+#: cvxpy statuses of a final solve that are accepted (anything else raises); only
+#: ``"optimal"`` counts as converged.
+_ACCEPTED_STATUS = ("optimal", "optimal_inaccurate")
+#: Iterations of the robust residual scale (MAD of the current Huber fit).
+_SCALE_ITERATIONS = 6
 
 
 @dataclass(frozen=True)
@@ -203,7 +230,7 @@ STATIC_VECTOR_ORDER = (
 
 
 @dataclass(frozen=True)
-class StaticFrictionResult:
+class StaticFrictionResult(FitResult):
     """Result of a static friction fit (maps to the ``static-friction-fit`` JSON).
 
     Attributes
@@ -229,6 +256,19 @@ class StaticFrictionResult:
         With a bootstrap: ``resamples``, ``used``, ``discarded`` and the reasons
         (``failed``, ``grid_edge``, ``bound``, ``below_data``) and the ``spread`` measure
         (scaled MAD).
+    success : bool
+        Whether every final cvxpy solve (one per side, at the selected vs) returned
+        ``optimal`` and, for a robust fit, the residual-scale iteration settled. False when a
+        solver stopped early with ``optimal_inaccurate`` (iteration limit or reduced
+        accuracy) or the scale had not settled after its iterations.
+    message : str
+        The solver, the status of each side's solve, and the reason of a failure.
+    covariance : ndarray or None
+        In the order of the ``stderr`` keys (:attr:`param_names`): the Gauss-Newton
+        covariance ``s² (Jᵀ W J)⁻¹`` of the full nonlinear model (Huber weights when
+        robust; ``inf`` where the Jacobian is singular), or with a bootstrap the scaled MAD
+        of each parameter combined with the correlation of the used resamples (``None``
+        when fewer than two resamples were usable).
     """
 
     params: StaticFrictionParams
@@ -254,7 +294,7 @@ class StaticFrictionResult:
         return (val - k * s, val + k * s)
 
     def to_dict(self) -> dict[str, Any]:
-        """The fit JSON structure."""
+        """The fit JSON structure (``covariance`` rows/columns in the ``stderr`` key order)."""
         p = self.params
         out: dict[str, Any] = {
             "kind": self.KIND,
@@ -269,6 +309,7 @@ class StaticFrictionResult:
         out["fit"] = {"rmse": self.rmse, "r2": self.r2, "n": self.n, "robust": self.robust}
         if self.bootstrap is not None:
             out["fit"]["bootstrap"] = dict(self.bootstrap)
+        out.update(self._status_dict())
         return out
 
     def save(self, path: str | Path) -> Path:
@@ -318,201 +359,6 @@ class StaticFrictionResult:
 # ---------------------------------------------------------------------------------------
 # one side: profile over vs of a constrained linear problem
 # ---------------------------------------------------------------------------------------
-#: IRLS stops when the relative decrease of the (smoothed) objective falls below this
-#: (objective then within ≈ 1e-8 of the optimum), or after this many iterations.
-_IRLS_RTOL = 1e-10
-_IRLS_MAXITER = 300
-#: ε of the smoothed L1 loss, relative to the median absolute residual of the start.
-_L1_EPS = 1e-6
-#: Up to this many points the L1 profile is solved exactly as a linear programme (HiGHS);
-#: above, IRLS on the smoothed L1 is faster.
-_L1_LP_MAX_N = 2000
-
-
-def _lad_lp(X: FloatArray, y: FloatArray) -> FloatArray | None:
-    """Exact ``argmin Σ|X θ − y|`` over ``θ >= 0`` via the dual LP (HiGHS); None on failure.
-
-    Dual: ``max yᵀλ`` subject to ``Xᵀλ <= 0``, ``−1 <= λ <= 1``; θ is minus the multiplier
-    of ``Xᵀλ <= 0``.
-    """
-    from scipy.optimize import linprog
-
-    res = linprog(-y, A_ub=X.T, b_ub=np.zeros(X.shape[1]), bounds=(-1.0, 1.0),
-                  method="highs")
-    marg = getattr(getattr(res, "ineqlin", None), "marginals", None)
-    if res.status != 0 or marg is None:
-        return None
-    return np.maximum(-np.asarray(marg, float), 0.0)
-
-
-def _nnls_small(R: FloatArray, b: FloatArray) -> FloatArray:
-    """Exact ``argmin ||R θ − b||²`` over ``θ >= 0`` for a few columns (support enumeration).
-
-    The constrained optimum is the unconstrained least-squares solution on its support, so
-    the feasible candidate with the smallest residual over all supports is the optimum.
-    """
-    p = R.shape[1]
-    full, *_ = np.linalg.lstsq(R, b, rcond=None)
-    if full.min() >= 0.0:
-        return np.asarray(full, float)
-    best = np.zeros(p)
-    best_val = float(b @ b)
-    for mask in range(1, 2**p - 1):
-        cols = [j for j in range(p) if mask >> j & 1]
-        sol, *_ = np.linalg.lstsq(R[:, cols], b, rcond=None)
-        if np.any(sol < 0.0):
-            continue
-        th = np.zeros(p)
-        th[cols] = sol
-        res = R @ th - b
-        val = float(res @ res)
-        if val < best_val:
-            best, best_val = th, val
-    return best
-
-
-def _nnls_gram(G: FloatArray, c: FloatArray) -> FloatArray:
-    """Exact ``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` for a small well-conditioned SPD ``G``."""
-    p = G.shape[0]
-    full = np.asarray(np.linalg.solve(G, c), float)
-    if full.min() >= 0.0:
-        return full
-    best = np.zeros(p)
-    best_val = 0.0  # θ = 0
-    for mask in range(1, 2**p - 1):
-        cols = [j for j in range(p) if mask >> j & 1]
-        sol = np.linalg.solve(G[np.ix_(cols, cols)], c[cols])
-        if np.any(sol < 0.0):
-            continue
-        val = -float(c[cols] @ sol)  # objective at the unconstrained optimum on `cols`
-        if val < best_val:
-            best = np.zeros(p)
-            best[cols] = sol
-            best_val = val
-    return best
-
-
-def _nnls_normal(G: FloatArray, c: FloatArray) -> FloatArray | None:
-    """``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` with Jacobi scaling; None if ill-conditioned."""
-    d = np.sqrt(np.diag(G))
-    if d.min() <= 0:
-        return None
-    Gs = G / np.outer(d, d)
-    ev = np.linalg.eigvalsh(Gs)
-    if ev[0] <= 1e-8 * ev[-1]:
-        return None
-    return _nnls_gram(Gs, c / d) / d
-
-
-def _weighted_nnls(X: FloatArray, y: FloatArray, w: FloatArray | None) -> FloatArray:
-    """``argmin Σ w (X θ − y)²`` over ``θ >= 0`` (p = 3 columns).
-
-    Normal equations with Jacobi scaling when they are well conditioned (cheap for large
-    n), otherwise a QR reduction to p rows; then an exact non-negative solve.
-    """
-    Xw = X if w is None else X * w[:, None]
-    th = _nnls_normal(Xw.T @ X, Xw.T @ y)
-    if th is not None:
-        return th
-    if w is None:
-        q, r = np.linalg.qr(X)
-        return _nnls_small(r, q.T @ y)
-    sw = np.sqrt(w)
-    q, r = np.linalg.qr(X * sw[:, None])
-    return _nnls_small(r, q.T @ (sw * y))
-
-
-def _huber_sum(ar: FloatArray, m: float) -> float:
-    """``Σ huber(r, m)`` of absolute residuals ``ar``."""
-    return float(np.sum(np.where(ar > m, 2 * m * ar - m * m, ar * ar)))
-
-
-def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
-    """Exact ``argmin_t Σ huber(r + t g, m)`` over ``t ∈ [0, 1]``.
-
-    The derivative ``2 Σ clip(r + t g, −m, m) g`` is monotone and piecewise linear in t, so
-    a safeguarded Newton iteration on it finds its root in a few steps.
-    """
-    def slope(t: float) -> tuple[float, float]:
-        rt = r + t * g
-        inside = np.abs(rt) <= m
-        return float(np.clip(rt, -m, m) @ g), float(g[inside] @ g[inside])
-
-    d0, _ = slope(0.0)
-    if d0 >= 0.0:
-        return 0.0
-    d1, _ = slope(1.0)
-    if d1 <= 0.0:
-        return 1.0
-    lo, hi, t = 0.0, 1.0, 0.0
-    tol = 1e-12 * abs(d0)
-    for _ in range(60):
-        d, c = slope(t)
-        if abs(d) <= tol:
-            break
-        if d < 0:
-            lo = t
-        else:
-            hi = t
-        tn = t - d / c if c > 0 else 0.5 * (lo + hi)
-        if not lo < tn < hi:
-            tn = 0.5 * (lo + hi)
-        if hi - lo <= 1e-14:
-            break
-        t = tn
-    return t
-
-
-def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> FloatArray:
-    """``argmin Σ huber(X θ − y, m)`` over ``θ >= 0``, started at the feasible ``th``.
-
-    Each iteration solves the current piecewise-quadratic model exactly under θ >= 0 (the
-    points with |r| <= m quadratic, the others linear with their current sign: a Newton
-    step) and searches the segment to it exactly (both ends are feasible); when that does
-    not decrease the objective (singular model) it takes an IRLS step (weights
-    ``min(1, m / |r|)``), a majorise-minimise step that decreases it unless θ is optimal.
-    Once the zones settle the Newton step lands on the optimum.
-    """
-    r = X @ th - y
-    obj = _huber_sum(np.abs(r), m)
-    for _ in range(_IRLS_MAXITER):
-        ar = np.abs(r)
-        lin = ar > m
-        quad = ~lin
-        new_th = None
-        if np.count_nonzero(quad) >= X.shape[1]:
-            Xq = X[quad]
-            cand = _nnls_normal(Xq.T @ Xq, Xq.T @ y[quad] - m * (X[lin].T @ np.sign(r[lin])))
-            if cand is not None:
-                step = cand - th
-                g = X @ step
-                t = _huber_line(r, g, m)
-                trial_r = r + t * g
-                val = _huber_sum(np.abs(trial_r), m)
-                if val < obj:
-                    new_th, new_r, new_obj = th + t * step, trial_r, val
-        if new_th is None:
-            w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
-            step = _weighted_nnls(X, y, w) - th
-            # the IRLS step, extended up to 10× (as far as θ >= 0 allows) by the exact line
-            # search: plain IRLS creeps when the Huber threshold is small
-            neg = step < 0
-            t_max = min(10.0, float(np.min(-th[neg] / step[neg]))) if neg.any() else 10.0
-            t_max = max(t_max, 1.0)
-            g = X @ step
-            t = t_max * _huber_line(r, t_max * g, m)
-            trial_r = r + t * g
-            val = _huber_sum(np.abs(trial_r), m)
-            if not val < obj:
-                break
-            new_th, new_r, new_obj = th + t * step, trial_r, val
-        done = obj - new_obj <= _IRLS_RTOL * new_obj
-        th, r, obj = np.maximum(new_th, 0.0), new_r, new_obj
-        if done:
-            break
-    return th
-
-
 class _SideProblem:
     """Constrained LS / L1 / Huber fit in (Fc, Fs−Fc, σ2) for given vs, δ.
 
@@ -523,14 +369,15 @@ class _SideProblem:
 
     Two solvers of the same convex problem:
 
-    * :meth:`profile` — numpy, used for the many evaluations of the vs (δ) search: plain
-      LS exactly (3×3 normal equations, or a QR reduction when they are ill-conditioned,
-      then an exact non-negative solve by support enumeration); Huber by a safeguarded
-      Newton iteration on its piecewise-quadratic model, falling back to iteratively
-      reweighted least squares steps (weights ``min(1, M / |r|)``, majorise-minimise), so
-      the objective decreases monotonically to the Huber optimum; L1 exactly
-      as a linear programme (scipy/HiGHS) up to ``_L1_LP_MAX_N`` points, above that by
-      IRLS with weights ``1 / max(|r|, ε)`` (an ε-smoothed L1; it only *locates* vs).
+    * :meth:`profile` — numpy (the kernels of :mod:`~smcdesign.identification._robust_ls`),
+      used for the many evaluations of the vs (δ) search: plain LS exactly (3×3 normal
+      equations, or a QR reduction when they are ill-conditioned, then an exact
+      non-negative solve by support enumeration); Huber by a safeguarded Newton iteration on
+      its piecewise-quadratic model, falling back to iteratively reweighted least squares
+      steps (weights ``min(1, M / |r|)``, majorise-minimise), so the objective decreases
+      monotonically to the Huber optimum; L1 exactly as a linear programme (scipy/HiGHS) up
+      to ``_L1_LP_MAX_N`` points, above that by IRLS with weights ``1 / max(|r|, ε)`` (an
+      ε-smoothed L1; it only *locates* vs).
     * :meth:`solve` — cvxpy, used for the final estimate at the selected vs.
     """
 
@@ -590,28 +437,21 @@ class _SideProblem:
         if self.loss == "huber":
             # threshold in units of `scale`
             return _huber_nnls(Xs, ys, th, self.huber_m * self.robust_scale)
-        # smoothed L1 = Huber with a tiny threshold ε, by IRLS (the Newton model of a
-        # Huber with almost all points in the linear zone is singular)
-        m = _L1_EPS * max(float(np.median(np.abs(Xs @ th - ys))), 1e-300)
-        obj = math.inf
-        for _ in range(_IRLS_MAXITER):
-            ar = np.abs(Xs @ th - ys)
-            lin = ar > m
-            new = _huber_sum(ar, m)
-            if obj - new <= _IRLS_RTOL * new:
-                break
-            obj = new
-            w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
-            th = _weighted_nnls(Xs, ys, w)
-        return th
+        return _smoothed_l1_nnls(Xs, ys, th)
 
     # -- cvxpy: final solves --------------------------------------------------------------
     def solve(self, vs: float, delta: float) -> tuple[float, FloatArray]:
-        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (cvxpy).
+        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (cvxpy)."""
+        obj, th, _status = self.solve_status(vs, delta)
+        return obj, th
+
+    def solve_status(self, vs: float, delta: float) -> tuple[float, FloatArray, str]:
+        """:meth:`solve` and the cvxpy status (``"optimal"`` or ``"optimal_inaccurate"``).
 
         The problem is built with constant data: it is solved once per fit stage, and
         compiling a DPP version (``cp.Parameter`` design matrix) of the n-residual Huber
         problem costs far more (seconds at n = 5000) than building it afresh (≈ 0.1 s).
+        Raises ``FloatingPointError`` for any other status.
         """
         import cvxpy as cp
 
@@ -630,40 +470,12 @@ class _SideProblem:
             obj = cp.sum(cp.huber((Xs / rs) @ theta - ys / rs, self.huber_m))  # type: ignore[arg-type]
         prob = cp.Problem(cp.Minimize(obj))
         prob.solve(solver=self.solver)
-        if theta.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
+        if theta.value is None or prob.status not in _ACCEPTED_STATUS:
             raise FloatingPointError(
                 f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({prob.status})"
             )
         th = np.maximum(np.asarray(theta.value, float), 0.0) / norms * self.scale
-        return self._objective((X @ th - self.y) / self.scale), th
-
-
-#: Residuals below this (in units of the largest |force|) are round-off of the solvers.
-_ZERO_RESIDUAL = 1e-6
-
-
-def _residual_scale(a: FloatArray, y: FloatArray, r: FloatArray) -> float:
-    """Robust scale 1.4826·MAD of residuals ``r`` (in units of the largest |force|).
-
-    Computed over the distinct (|v|, F) rows: exact repeats of a row (bootstrap resamples)
-    carry no information on the noise. An L1 fit interpolates as many points as it has
-    parameters, so with few distinct speeds half of the residuals can be zero and the MAD
-    collapse to round-off; then the MAD of the non-zero residuals is used. The scale is at
-    least ``_ZERO_RESIDUAL`` (noise-free data).
-    """
-    _, first = np.unique(np.column_stack([a, y]), axis=0, return_index=True)
-    r = r[first]
-    mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if mad <= _ZERO_RESIDUAL:
-        nz = r[np.abs(r) > _ZERO_RESIDUAL]
-        if nz.size >= 2:
-            mad = 1.4826 * float(np.median(np.abs(nz - np.median(nz))))
-    return max(mad, _ZERO_RESIDUAL)
-
-
-def _huber(r: FloatArray, m: float) -> FloatArray:
-    ar = np.abs(r)
-    return np.where(ar <= m, r**2, 2 * m * ar - m**2)
+        return self._objective((X @ th - self.y) / self.scale), th, str(prob.status)
 
 
 @dataclass(frozen=True)
@@ -676,16 +488,19 @@ class _SideFit:
     at_edge: bool
     #: whether a constraint (Fc >= 0, Fs >= Fc, σ2 >= 0) is active at the optimum
     at_bound: bool = False
+    #: cvxpy status of the final solve ("profile" for a numpy profile optimum)
+    status: str = "profile"
 
 
 def _side_fit(sp: _SideProblem, th: FloatArray, vs: float, obj: float,
-              at_edge: bool) -> _SideFit:
+              at_edge: bool, status: str = "profile") -> _SideFit:
     # a constraint is active when its term contributes < 1e-6 of the largest |force| (the
     # solvers return tiny positive values rather than exact zeros)
     contrib = np.abs(th) * np.array([1.0, 1.0, float(np.max(sp.a))])
     return _SideFit(
         fc=float(th[0]), fs=float(th[0] + th[1]), vs=vs, sigma2=float(th[2]),
         objective=obj, at_edge=at_edge, at_bound=bool(np.any(contrib <= 1e-6 * sp.scale)),
+        status=status,
     )
 
 
@@ -714,8 +529,8 @@ def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
 
 def _final_side(sp: _SideProblem, delta: float, sf: _SideFit) -> _SideFit:
     """The cvxpy solve at the selected vs (the reported estimate)."""
-    obj, th = sp.solve(sf.vs, delta)
-    return _side_fit(sp, th, sf.vs, obj, sf.at_edge)
+    obj, th, status = sp.solve_status(sf.vs, delta)
+    return _side_fit(sp, th, sf.vs, obj, sf.at_edge, status)
 
 
 def _side_jacobian(a: FloatArray, fc: float, fs: float, vs: float, s2: float,
@@ -733,7 +548,25 @@ def _side_jacobian(a: FloatArray, fc: float, fs: float, vs: float, s2: float,
     return model, jac
 
 
-class StaticFrictionFit:
+@dataclass(frozen=True)
+class _CoreFit:
+    """Point estimate of :meth:`StaticFrictionFit._fit_core`.
+
+    ``sides``: per side the row mask and the final fit; ``robust_scales``: the Huber residual
+    scale of each side in data units (the largest |force| without ``robust``);
+    ``delta_at_edge``: δ at the edge of its grid (``fit_delta``); ``scale_settled``: whether
+    the robust residual scale settled (always True without ``robust``).
+    """
+
+    params: StaticFrictionParams
+    sides: list[tuple[NDArray[np.bool_], _SideFit]]
+    delta: float
+    robust_scales: list[float]
+    delta_at_edge: bool
+    scale_settled: bool
+
+
+class StaticFrictionFit(Estimator):
     """Estimator of the steady-state friction map from constant-velocity data.
 
     Parameters
@@ -785,6 +618,10 @@ class StaticFrictionFit:
     bootstrap_info_ : dict or None
         Resample counts of the bootstrap (see ``bootstrap``); ``None`` without one.
     result_ : StaticFrictionResult
+        Also carries ``success``, ``message`` and ``covariance``.
+
+    Reading a fitted attribute before :meth:`fit` raises
+    :class:`~smcdesign.identification.base.NotFittedError`.
 
     Examples
     --------
@@ -827,28 +664,30 @@ class StaticFrictionFit:
         self.solver = solver
         self.units = units
 
-    # ---------------------------------------------------------------------------------
-    def _check_options(self) -> None:
-        positive("huber_threshold", self.huber_threshold)
-        positive("delta", self.delta)
-        if self.vs_guess is not None:
-            positive("vs_guess", self.vs_guess)
-        positive("grid_decades", self.grid_decades)
-        for name in ("grid_points", "min_points_per_side", "bootstrap"):
-            val = getattr(self, name)
-            if not isinstance(val, int) or isinstance(val, bool) or val < 0:
-                raise ValueError(f"{name} must be a non-negative integer, got {val!r}")
-        if self.grid_points < 3:
-            raise ValueError(f"grid_points must be >= 3, got {self.grid_points}")
-        if self.min_points_per_side < 4:
-            raise ValueError(
-                f"min_points_per_side must be >= 4 (4 parameters per side), got "
-                f"{self.min_points_per_side}"
-            )
+    _signals = ("velocity", "force")
+    _options = {
+        "huber_threshold": Real(),
+        "delta": Real(),
+        "vs_guess": Real(optional=True),
+        "grid_decades": Real(),
+        "grid_points": Integer(3),
+        "min_points_per_side": Integer(4, note=" (4 parameters per side)"),
+        "bootstrap": Integer(0),
+    }
+    _extra_fitted = {"bootstrap_info_": "bootstrap"}
 
-    def _validate(self, data: MeasuredData) -> tuple[FloatArray, FloatArray]:
+    # ---------------------------------------------------------------------------------
+    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> StaticFrictionFit:
+        """Fit the map to ``data`` with signals ``velocity`` [m/s|rad/s] and ``force`` [N|N·m].
+
+        Returns
+        -------
+        self
+        """
+        return super().fit(data)
+
+    def _validate(self, data: MeasuredData) -> None:
         v = data["velocity"]
-        f = data["force"]
         zero = np.flatnonzero(v == 0)
         if zero.size:
             raise DataError(
@@ -875,7 +714,6 @@ class StaticFrictionFit:
                     raise DataError(
                         f"{data.where('velocity')}: fewer than 3 distinct {name} speeds"
                     )
-        return v, f
 
     def _grid(self, a: FloatArray) -> FloatArray:
         if self.vs_guess is not None:
@@ -886,12 +724,8 @@ class StaticFrictionFit:
             hi = lo * 10.0
         return np.geomspace(lo / 3.0, hi, self.grid_points)
 
-    def _fit_core(self, v: FloatArray, f: FloatArray, solver: str) -> tuple[
-        StaticFrictionParams, list[tuple[NDArray[np.bool_], _SideFit]], float, list[float],
-        bool,
-    ]:
-        """Point estimate: params, per-side (mask, fit), shared δ, robust residual scales,
-        and whether δ is at the edge of its grid (``fit_delta``)."""
+    def _fit_core(self, v: FloatArray, f: FloatArray, solver: str) -> _CoreFit:
+        """Point estimate of the map (see :class:`_CoreFit`)."""
         if self.asymmetric:
             masks = [v > 0, v < 0]
         else:
@@ -948,6 +782,7 @@ class StaticFrictionFit:
 
         ones = [1.0] * len(problems)
         robust_scales = [p[3] for p in problems]
+        settled = True
         if not self.robust:
             delta, fits = best_delta("ls", ones)
             fits = final("ls", ones, delta, fits)
@@ -961,16 +796,17 @@ class StaticFrictionFit:
             delta, robust_fits = best_delta("l1", rscales)
             robust_fits = final("l1", rscales, delta, robust_fits)
             huber_scales = rscales
-            for it in range(6):
+            settled = False
+            for it in range(_SCALE_ITERATIONS):
                 new = []
                 for (_m, a, y, scale), sf in zip(problems, robust_fits, strict=True):
                     model, _ = _side_jacobian(a, sf.fc, sf.fs, sf.vs, sf.sigma2, delta)
                     new.append(_residual_scale(a, y, (y - model) / scale))
-                done = it > 0 and all(
+                settled = it > 0 and all(
                     abs(a_ - b_) <= 0.05 * b_ for a_, b_ in zip(new, rscales, strict=True)
                 )
                 rscales = new
-                if done:
+                if settled:
                     break
                 huber_scales = rscales
                 delta, robust_fits = best_delta("huber", huber_scales)
@@ -986,21 +822,15 @@ class StaticFrictionFit:
             fc=fp.fc, fs=max(fp.fs, 1e-300), vs=fp.vs, sigma2=fp.sigma2, delta=delta, **neg
         )
         sides = [(m, sf) for (m, *_), sf in zip(problems, fits, strict=True)]
-        return params, sides, delta, robust_scales, delta_edge[0]
+        return _CoreFit(params, sides, delta, robust_scales, delta_edge[0], settled)
 
-    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> StaticFrictionFit:
-        """Fit the map to ``data`` with signals ``velocity`` [m/s|rad/s] and ``force`` [N|N·m].
-
-        Returns
-        -------
-        self
-        """
-        self._check_options()
-        md = as_measured(data, ("velocity", "force"))
-        v, f = self._validate(md)
+    def _fit(self, data: MeasuredData) -> StaticFrictionResult:
+        v = data["velocity"]
+        f = data["force"]
         solver = pick_solver(self.solver)
-        params, sides, delta, rscales, delta_at_edge = self._fit_core(v, f, solver)
-        if delta_at_edge:
+        core = self._fit_core(v, f, solver)
+        params, sides, delta = core.params, core.sides, core.delta
+        if core.delta_at_edge:
             warn(
                 f"static fit: delta = {delta:.4g} is at the edge of its search grid "
                 "(0.5 … 4); the data may not resolve the Stribeck exponent (fix delta)"
@@ -1023,7 +853,7 @@ class StaticFrictionFit:
             suffix = "_neg" if k == 1 else ""
             for j, key in enumerate(_SIDE_KEYS):
                 col = np.zeros(v.size)
-                col[m] = sgn * jac[:, [0, 1, 2, 3][j]]
+                col[m] = sgn * jac[:, j]
                 cols.append(col)
                 names.append(key + suffix)
             if self.fit_delta:
@@ -1035,29 +865,27 @@ class StaticFrictionFit:
         weights = None
         if self.robust:
             weights = np.ones(v.size)
-            for (m, _sf), rs in zip(sides, rscales, strict=True):
+            for (m, _sf), rs in zip(sides, core.robust_scales, strict=True):
                 u = np.abs(resid[m]) / (rs * self.huber_threshold)
                 weights[m] = np.where(u <= 1.0, 1.0, 1.0 / np.maximum(u, 1e-300))
-        cov = covariance_from_jacobian(J, resid, weights)
-        stderr = {n: float(math.sqrt(cov[i, i])) for i, n in enumerate(names)}
+        cov: FloatArray | None = covariance_from_jacobian(J, resid, weights)
+        stderr = stderr_from_covariance(cov, names)
         if not all(math.isfinite(s) for s in stderr.values()):
             warn("static fit: some parameters are not identifiable from these data "
                  "(singular Jacobian); their standard errors are reported as infinite")
         boot_info: dict[str, Any] | None = None
         if self.bootstrap > 0:
-            stderr, boot_info = self._bootstrap(v, f, solver, names, sides, delta_at_edge)
-        self.bootstrap_info_ = boot_info
+            boot = self._bootstrap(v, f, solver, names, core)
+            stderr, cov, boot_info = boot.stderr, boot.covariance, boot.info
         for key in ("vs", "vs_neg"):
             if key in stderr and stderr[key] > 0.5 * params.to_dict()[key]:
                 warn(
                     f"static fit: {key} = {params.to_dict()[key]:.4g} ± {stderr[key]:.2g} is "
                     "poorly determined; measure more speeds around and below it"
                 )
+        success, message = self._status(solver, core)
         metrics = fit_metrics(f, resid)
-        self.params_ = params
-        self.stderr_ = stderr
-        self.residuals_ = resid
-        self.result_ = StaticFrictionResult(
+        return StaticFrictionResult(
             params=params,
             stderr=stderr,
             velocity=v.copy(),
@@ -1069,12 +897,33 @@ class StaticFrictionFit:
             robust=self.robust,
             units=dict(self.units or {"velocity": "rad/s", "force": "N·m"}),
             bootstrap=boot_info,
+            success=success,
+            message=message,
+            covariance=cov,
         )
-        return self
+
+    def _status(self, solver: str, core: _CoreFit) -> tuple[bool, str]:
+        """``success`` and ``message`` from the final solves and the scale iteration."""
+        labels = ["positive side", "negative side"] if self.asymmetric else ["map"]
+        solves = ", ".join(f"{lab} {sf.status}" for lab, (_m, sf) in
+                           zip(labels, core.sides, strict=True))
+        inaccurate = [lab for lab, (_m, sf) in zip(labels, core.sides, strict=True)
+                      if sf.status != "optimal"]
+        loss = "Huber" if self.robust else "least-squares"
+        if inaccurate:
+            return False, (
+                f"cvxpy/{solver} stopped before converging ({solves}): the {loss} estimate of "
+                f"the {' and '.join(inaccurate)} is approximate"
+            )
+        if not core.scale_settled:
+            return False, (
+                f"the robust residual scale did not settle within {_SCALE_ITERATIONS} "
+                f"iterations (cvxpy/{solver}: {solves})"
+            )
+        return True, f"converged: {loss} fit, cvxpy/{solver} {solves}"
 
     def _bootstrap(self, v: FloatArray, f: FloatArray, solver: str, names: list[str],
-                   full_sides: list[tuple[NDArray[np.bool_], _SideFit]],
-                   full_delta_edge: bool) -> tuple[dict[str, float], dict[str, Any]]:
+                   full: _CoreFit) -> BootstrapResult:
         """Pairs-bootstrap spread of the parameters and a summary of the resamples.
 
         A resample is *discarded* when its fit fails (solver error, or a side keeps fewer
@@ -1085,68 +934,56 @@ class StaticFrictionFit:
         (typically they dropped the slowest runs) and their Fs, vs are extrapolated or
         arbitrary. The spread of the others is the scaled MAD,
         1.4826·median|θ* − median θ*| (the standard deviation for normal data, unaffected by
-        a minority of wild values).
+        a minority of wild values); see :func:`~smcdesign.identification.uncertainty.
+        pairs_bootstrap`.
         """
-        rng = np.random.default_rng(self.random_state)
-        idx_sides = [np.flatnonzero(v > 0), np.flatnonzero(v < 0)]
-        full_bound = [sf.at_bound for _m, sf in full_sides]
-        full_edge = [sf.at_edge for _m, sf in full_sides]
-        full_resolved = [sf.vs >= float(np.min(np.abs(v[m]))) for m, sf in full_sides]
-        counts = {"failed": 0, "grid_edge": 0, "bound": 0, "below_data": 0}
-        samples = []
-        for _ in range(self.bootstrap):
-            if self.asymmetric:
-                idx = np.concatenate([rng.choice(s, s.size) for s in idx_sides])
-            else:
-                idx = rng.choice(v.size, v.size)
+        full_bound = [sf.at_bound for _m, sf in full.sides]
+        full_edge = [sf.at_edge for _m, sf in full.sides]
+        full_resolved = [sf.vs >= float(np.min(np.abs(v[m]))) for m, sf in full.sides]
+
+        def refit(idx: NDArray[np.intp]) -> list[float] | str:
             vb, fb = v[idx], f[idx]
             masks = [vb > 0, vb < 0] if self.asymmetric else [np.ones(vb.size, bool)]
             if any(np.unique(np.abs(vb[m])).size < 4 for m in masks):
-                counts["failed"] += 1
-                continue
+                return "failed"
             try:
-                p, sides, _d, _s, d_edge = self._fit_core(vb, fb, solver)
+                c = self._fit_core(vb, fb, solver)
             except (FloatingPointError, ValueError, np.linalg.LinAlgError):
-                counts["failed"] += 1
-                continue
-            if (d_edge and not full_delta_edge) or any(
-                sf.at_edge and not fe for (_m, sf), fe in zip(sides, full_edge, strict=True)
+                return "failed"
+            if (c.delta_at_edge and not full.delta_at_edge) or any(
+                sf.at_edge and not fe for (_m, sf), fe in zip(c.sides, full_edge, strict=True)
             ):
-                counts["grid_edge"] += 1
-                continue
+                return "grid_edge"
             if any(sf.at_bound and not fb_ for (_m, sf), fb_ in
-                   zip(sides, full_bound, strict=True)):
-                counts["bound"] += 1
-                continue
+                   zip(c.sides, full_bound, strict=True)):
+                return "bound"
             if any(ok and sf.vs < float(np.min(np.abs(vb[m]))) for (m, sf), ok in
-                   zip(sides, full_resolved, strict=True)):
-                counts["below_data"] += 1
-                continue
-            d = p.to_dict()
-            samples.append([d[n] for n in names])
-        arr = np.asarray(samples, float).reshape(-1, len(names))
-        used = arr.shape[0]
-        discarded = self.bootstrap - used
-        info: dict[str, Any] = {
-            "resamples": self.bootstrap, "used": used, "discarded": discarded, **counts,
-            "spread": "scaled MAD",
-        }
+                   zip(c.sides, full_resolved, strict=True)):
+                return "below_data"
+            d = c.params.to_dict()
+            return [d[n] for n in names]
+
+        if self.asymmetric:
+            strata = [np.flatnonzero(v > 0), np.flatnonzero(v < 0)]
+        else:
+            strata = [np.arange(v.size)]
+        boot = pairs_bootstrap(
+            refit, strata, names, self.bootstrap, np.random.default_rng(self.random_state),
+            ("failed", "grid_edge", "bound", "below_data"),
+        )
+        info = boot.info
+        used, discarded = info["used"], info["discarded"]
         if used < 2:
             warn(f"static fit: only {used} of {self.bootstrap} bootstrap resamples gave a "
-                 "usable fit; the bootstrap standard errors are reported as infinite",
-                 stacklevel=4)
-            return {n: math.inf for n in names}, info
-        if discarded:
-            why = ", ".join(f"{c} {k.replace('_', ' ')}" for k, c in counts.items() if c)
+                 "usable fit; the bootstrap standard errors are reported as infinite")
+        elif discarded:
+            why = ", ".join(f"{info[k]} {k.replace('_', ' ')}"
+                            for k in ("failed", "grid_edge", "bound", "below_data") if info[k])
             warn(f"static fit: {discarded} of {self.bootstrap} bootstrap resamples discarded "
-                 f"({why}); the standard errors are the scaled MAD of the {used} others",
-                 stacklevel=4)
-        med = np.median(arr, axis=0)
-        mad = 1.4826 * np.median(np.abs(arr - med), axis=0)
-        return {n: float(mad[i]) for i, n in enumerate(names)}, info
+                 f"({why}); the standard errors are the scaled MAD of the {used} others")
+        return boot
 
     def predict(self, velocity: ArrayLike) -> FloatArray:
         """Fitted steady-state friction at ``velocity``."""
-        if not hasattr(self, "params_"):
-            raise ValueError("StaticFrictionFit is not fitted yet: call fit(data) first")
+        check_is_fitted(self, ("params_",))
         return self.params_.steady_state(velocity)

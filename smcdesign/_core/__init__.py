@@ -1,0 +1,5 @@
+"""Shared internals: validation, atomic I/O, TOML reading."""
+
+
+__all__ = [
+]

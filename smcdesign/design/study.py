@@ -1,0 +1,392 @@
+"""Study configuration: parsing and validation of the study TOML file.
+
+The study configuration (:func:`load_study`, bundled default ``smcdesign/data/study.toml``)
+collects the plant, true and nominal friction, instruments, design rules (documented in
+:mod:`smcdesign.design.rules`), uncertainty box and the gain-table grid;
+:func:`smcdesign.design.point.design_point` applies the rules at one operating condition
+and :func:`smcdesign.design.gaintable.gain_table` over the grid (with short ClosedLoop
+simulations). :func:`parameter_hash` fingerprints the plant and friction parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, cast
+
+import numpy as np
+
+from smcdesign.design.bounds import _FRICTION_FIELDS, UncertaintySet, _finite, _range
+from smcdesign.errors import ConfigError
+from smcdesign.friction.lugre import LuGreParams
+from smcdesign.plants.ballscrew import BallScrewParams
+from smcdesign.sim.closedloop import Instruments
+from smcdesign.sim.references import Reference, Sine
+
+__all__ = [
+    "DesignRules",
+    "ControllerConfig",
+    "AnalysisConfig",
+    "GridConfig",
+    "StudyConfig",
+    "load_study",
+    "DEFAULT_STUDY",
+    "parameter_hash",
+]
+
+#: Path of the bundled default study configuration.
+DEFAULT_STUDY = Path(__file__).parent.parent / "data" / "study.toml"
+
+
+@dataclass(frozen=True)
+class DesignRules:
+    """Design rules (see module docstring). Units: η_min [V], reach_time [s], φ [rad/s]."""
+
+    k_flex: float = 5.0
+    lambda_T_max: float = 0.05
+    lam: float | None = None
+    eta_min: float = 0.01
+    reach_time: float = 0.005
+    phi_candidates: tuple[float, ...] = tuple(float(x) for x in np.geomspace(0.02, 2.0, 11))
+    gm_min_db: float = 3.0
+    pm_min_deg: float = 30.0
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller structure: gain law, pairing, estimator, saturation."""
+
+    gain: Literal["fixed", "variable"] = "variable"
+    pairing: Literal["causal", "literal"] = "causal"
+    kalman: bool = True
+    kalman_process_noise: float = 1e-3
+    kalman_measurement_noise: float = 1e-9
+    kalman_disturbance_noise: float | None = None
+    u_max: float = 10.0
+    K_max: float | None = None
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """Operating condition and grids of ``smcdesign analyze``."""
+
+    payload_kg: float = 0.0
+    reference: Reference = field(default_factory=lambda: Sine(1e-6, 2.0))
+    t_final: float = 0.5
+    lambda_grid: tuple[float, ...] = (50.0, 100.0, 158.0, 250.0, 400.0)
+    phi_grid: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+    certificate_grid: int = 2
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Operating conditions of the gain table and the simulation length."""
+
+    payload_kg: tuple[float, ...] = (0.0, 5.0)
+    amplitude_m: tuple[float, ...] = (1e-6, 5e-6)
+    frequency_hz: tuple[float, ...] = (1.0, 2.0)
+    mode: str = "sine"
+    t_final: float = 0.4
+    t_start: float = 0.1
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A complete study: plant, friction, instruments, design rules, uncertainty, grids."""
+
+    name: str
+    source: str
+    mech: BallScrewParams
+    friction_true: LuGreParams
+    friction_nominal: LuGreParams
+    instruments: Instruments
+    T: float
+    controller: ControllerConfig
+    design: DesignRules
+    uncertainty: UncertaintySet
+    analysis: AnalysisConfig
+    grid: GridConfig
+
+    def parameter_hash(self) -> str:
+        """sha256 of the plant and friction parameters (see :func:`parameter_hash`)."""
+        return parameter_hash(self.mech, self.friction_true, self.friction_nominal)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the parsed configuration."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "sample_time_s": self.T,
+            "plant": self.mech.to_dict(),
+            "friction_true": self.friction_true.to_dict(),
+            "friction_nominal": self.friction_nominal.to_dict(),
+            "instruments": dataclasses.asdict(self.instruments),
+            "controller": dataclasses.asdict(self.controller),
+            "design": {k: (list(v) if isinstance(v, tuple) else v)
+                       for k, v in dataclasses.asdict(self.design).items()},
+            "uncertainty": self.uncertainty.to_dict(),
+            "analysis": {
+                "payload_kg": self.analysis.payload_kg,
+                "reference": self.analysis.reference.to_dict(),
+                "t_final": self.analysis.t_final,
+                "lambda_grid": list(self.analysis.lambda_grid),
+                "phi_grid": list(self.analysis.phi_grid),
+                "certificate_grid": self.analysis.certificate_grid,
+            },
+            "grid": {k: (list(v) if isinstance(v, tuple) else v)
+                     for k, v in dataclasses.asdict(self.grid).items()},
+        }
+
+
+def parameter_hash(mech: BallScrewParams, true: LuGreParams, nominal: LuGreParams) -> str:
+    """sha256 (hex) of the canonical JSON of the plant, true and nominal friction parameters."""
+    blob = json.dumps(
+        {"plant": mech.to_dict(), "friction_true": true.to_dict(),
+         "friction_nominal": nominal.to_dict()},
+        sort_keys=True, separators=(",", ":"),
+    )
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+class _Table:
+    """Reads one TOML table and names the file/table/key in every error."""
+
+    def __init__(self, src: str, name: str, data: Any):
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{src}: [{name}] must be a table, got {type(data).__name__}")
+        self.src, self.name, self.data = src, name, dict(data)
+        self.used: set[str] = set()
+
+    def where(self, key: str) -> str:
+        return f"{self.src}: [{self.name}] {key}"
+
+    def get(self, key: str, default: Any = None) -> Any:
+        self.used.add(key)
+        return self.data.get(key, default)
+
+    def number(self, key: str, default: float | None, unit: str, *, positive: bool = False,
+               nonneg: bool = False) -> float:
+        val = self.get(key, default)
+        if val is None:
+            raise ConfigError(f"{self.where(key)}: missing (a number [{unit}])")
+        try:
+            return _finite(key, val, unit, positive=positive, nonneg=nonneg)
+        except ValueError as exc:
+            raise ConfigError(f"{self.where(key)}: {exc}") from None
+
+    def numbers(self, key: str, default: Sequence[float], unit: str, *,
+                positive: bool = False, nonneg: bool = False) -> tuple[float, ...]:
+        val = self.get(key, list(default))
+        if not isinstance(val, list) or not val:
+            raise ConfigError(f"{self.where(key)}: must be a non-empty list of numbers "
+                              f"[{unit}], got {val!r}")
+        try:
+            return tuple(_finite(f"{key}[{i}]", v, unit, positive=positive, nonneg=nonneg)
+                         for i, v in enumerate(val))
+        except ValueError as exc:
+            raise ConfigError(f"{self.where(key)}: {exc}") from None
+
+    def choice(self, key: str, default: str, options: Sequence[str]) -> str:
+        val = self.get(key, default)
+        if val not in options:
+            raise ConfigError(f"{self.where(key)}: must be one of {list(options)}, got {val!r}")
+        return str(val)
+
+    def boolean(self, key: str, default: bool) -> bool:
+        val = self.get(key, default)
+        if not isinstance(val, bool):
+            raise ConfigError(f"{self.where(key)}: must be true or false, got {val!r}")
+        return val
+
+    def finish(self) -> None:
+        extra = sorted(set(self.data) - self.used)
+        if extra:
+            raise ConfigError(f"{self.src}: [{self.name}] unknown key(s): {', '.join(extra)}")
+
+
+def _obj(src: str, name: str, data: Any, factory: Any) -> Any:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{src}: [{name}] must be a table, got {type(data).__name__}")
+    try:
+        return factory(data)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{src}: [{name}] {exc}") from None
+
+
+def load_study(path: str | Path | None = None) -> StudyConfig:
+    """Parse a study TOML file (default: the bundled ``smcdesign/data/study.toml``).
+
+    Raises
+    ------
+    ConfigError
+        For unreadable TOML, unknown tables or keys, and invalid values; the message names
+        the file, the table and the key.
+    FileNotFoundError
+        If ``path`` does not exist.
+    """
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    p = DEFAULT_STUDY if path is None else Path(path)
+    src = str(p)
+    text = p.read_text(encoding="utf-8")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{src}: invalid TOML: {exc}") from None
+    known = {"study", "plant", "friction", "instruments", "controller", "design",
+             "uncertainty", "analysis", "grid"}
+    extra = sorted(set(raw) - known)
+    if extra:
+        raise ConfigError(f"{src}: unknown table(s): {', '.join(extra)}")
+
+    st = _Table(src, "study", raw.get("study", {}))
+    name = str(st.get("name", p.stem))
+    T = st.number("sample_time", 2e-4, "s", positive=True)
+    st.finish()
+
+    mech = _obj(src, "plant", raw.get("plant", {}), BallScrewParams.from_dict)
+    fr = raw.get("friction")
+    if not isinstance(fr, Mapping):
+        raise ConfigError(f"{src}: [friction] missing: needs [friction.true] and "
+                          "[friction.nominal]")
+    extra = sorted(set(fr) - {"true", "nominal"})
+    if extra:
+        raise ConfigError(f"{src}: [friction] unknown key(s): {', '.join(extra)}")
+    for sub in ("true", "nominal"):
+        if sub not in fr:
+            raise ConfigError(f"{src}: [friction.{sub}] missing")
+    f_true = _obj(src, "friction.true", fr["true"], LuGreParams.from_dict)
+    f_nom = _obj(src, "friction.nominal", fr["nominal"], LuGreParams.from_dict)
+
+    it = _Table(src, "instruments", raw.get("instruments", {}))
+    delay = it.get("delay", 1)
+    seed = it.get("seed", 0)
+    if delay not in (0, 1) or isinstance(delay, bool):
+        raise ConfigError(f"{it.where('delay')}: must be 0 or 1 samples, got {delay!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        raise ConfigError(f"{it.where('seed')}: must be an integer, got {seed!r}")
+    instruments = Instruments(
+        quantization=it.number("quantization", 0.0, "m", nonneg=True),
+        noise_std=it.number("noise_std", 0.0, "m", nonneg=True),
+        delay=int(delay),
+        u_max=it.number("u_max", mech.u_max, "V", positive=True),
+        seed=seed,
+    )
+    it.finish()
+
+    ct = _Table(src, "controller", raw.get("controller", {}))
+    kmax = ct.get("K_max", None)
+    controller = ControllerConfig(
+        gain=cast(Literal["fixed", "variable"],
+                  ct.choice("gain", "variable", ("variable", "fixed"))),
+        pairing=cast(Literal["causal", "literal"],
+                     ct.choice("pairing", "causal", ("causal", "literal"))),
+        kalman=ct.boolean("kalman", True),
+        kalman_process_noise=ct.number("kalman_process_noise", 1e-3, "N·m", positive=True),
+        kalman_measurement_noise=ct.number("kalman_measurement_noise", 1e-9, "m",
+                                           positive=True),
+        kalman_disturbance_noise=(
+            None if ct.get("kalman_disturbance_noise", 0.0) in (None, 0, 0.0)
+            else ct.number("kalman_disturbance_noise", 0.0, "N·m", positive=True)),
+        u_max=ct.number("u_max", instruments.u_max, "V", positive=True),
+        K_max=None if kmax is None else ct.number("K_max", None, "V", positive=True),
+    )
+    ct.finish()
+
+    dt = _Table(src, "design", raw.get("design", {}))
+    lam_raw = dt.get("lambda", "auto")
+    if lam_raw == "auto":
+        lam_over = None
+    else:
+        lam_over = dt.number("lambda", None, "1/s", positive=True)
+    d0 = DesignRules()
+    rules = DesignRules(
+        k_flex=dt.number("k_flex", d0.k_flex, "-", positive=True),
+        lambda_T_max=dt.number("lambda_T_max", d0.lambda_T_max, "-", positive=True),
+        lam=lam_over,
+        eta_min=dt.number("eta_min", d0.eta_min, "V", nonneg=True),
+        reach_time=dt.number("reach_time", d0.reach_time, "s", positive=True),
+        phi_candidates=dt.numbers("phi_candidates", d0.phi_candidates, "rad/s", positive=True),
+        gm_min_db=dt.number("gm_min_db", d0.gm_min_db, "dB"),
+        pm_min_deg=dt.number("pm_min_deg", d0.pm_min_deg, "deg"),
+    )
+    dt.finish()
+
+    ut = _Table(src, "uncertainty", raw.get("uncertainty", {}))
+    ranges: dict[str, tuple[float, float]] = {}
+    for k in ut.data:
+        if k == "inertia_factor":
+            continue
+        if k not in _FRICTION_FIELDS:
+            continue  # reported by finish()
+        try:
+            ranges[k] = _range(k, ut.get(k), "torque units")
+        except ValueError as exc:
+            raise ConfigError(f"{ut.where(k)}: {exc}") from None
+    try:
+        unc = UncertaintySet(
+            inertia_factor=_range("inertia_factor", ut.get("inertia_factor", [1.0, 1.0]),
+                                  "-"),
+            friction=ranges,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"{ut.where('inertia_factor')}: {exc}") from None
+    ut.finish()
+
+    at = _Table(src, "analysis", raw.get("analysis", {}))
+    a0 = AnalysisConfig()
+    ref_raw = at.get("reference", None)
+    if ref_raw is None:
+        ref = a0.reference
+    else:
+        from smcdesign.sim.references import reference_from_dict
+
+        try:
+            ref = reference_from_dict(ref_raw)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{at.where('reference')}: {exc}") from None
+    cg = at.get("certificate_grid", a0.certificate_grid)
+    if not isinstance(cg, int) or isinstance(cg, bool) or cg < 2:
+        raise ConfigError(f"{at.where('certificate_grid')}: must be an integer >= 2, "
+                          f"got {cg!r}")
+    analysis = AnalysisConfig(
+        payload_kg=at.number("payload_kg", a0.payload_kg, "kg", nonneg=True),
+        reference=ref,
+        t_final=at.number("t_final", a0.t_final, "s", positive=True),
+        lambda_grid=at.numbers("lambda_grid", a0.lambda_grid, "1/s", positive=True),
+        phi_grid=at.numbers("phi_grid", a0.phi_grid, "rad/s", positive=True),
+        certificate_grid=cg,
+    )
+    at.finish()
+
+    gt = _Table(src, "grid", raw.get("grid", {}))
+    g0 = GridConfig()
+    grid = GridConfig(
+        payload_kg=gt.numbers("payload_kg", g0.payload_kg, "kg", nonneg=True),
+        amplitude_m=gt.numbers("amplitude_m", g0.amplitude_m, "m", positive=True),
+        frequency_hz=gt.numbers("frequency_hz", g0.frequency_hz, "Hz", positive=True),
+        mode=gt.choice("mode", g0.mode, ("sine", "one_minus_cos")),
+        t_final=gt.number("t_final", g0.t_final, "s", positive=True),
+        t_start=gt.number("t_start", g0.t_start, "s", nonneg=True),
+    )
+    gt.finish()
+    if grid.t_start >= grid.t_final:
+        raise ConfigError(f"{gt.where('t_start')}: must be < t_final = {grid.t_final!r} s, "
+                          f"got {grid.t_start!r}")
+    for key in ("payload_kg", "amplitude_m", "frequency_hz"):
+        vals = getattr(grid, key)
+        if any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
+            raise ConfigError(f"{gt.where(key)}: must be strictly increasing, got {list(vals)}")
+    return StudyConfig(
+        name=name, source=src, mech=mech, friction_true=f_true, friction_nominal=f_nom,
+        instruments=instruments, T=T, controller=controller, design=rules, uncertainty=unc,
+        analysis=analysis, grid=grid,
+    )

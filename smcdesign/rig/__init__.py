@@ -1,0 +1,37 @@
+"""The virtual rig: testbed, virtual experiments, identification on the rig."""
+
+from smcdesign.rig.experiments import (
+    HENE_LAMBDA_512,
+    Instrument,
+    closed_loop_trajectory,
+    constant_velocity_sweep,
+    output_filters,
+    presliding_experiment,
+    sweep_velocities,
+)
+from smcdesign.rig.identify import (
+    IdentifiedModel,
+    identify_testbed,
+)
+from smcdesign.rig.testbed import (
+    ControllerDesign,
+    Testbed,
+    default_testbed_path,
+    load_toml,
+)
+
+__all__ = [
+    "Testbed",
+    "ControllerDesign",
+    "load_toml",
+    "default_testbed_path",
+    "Instrument",
+    "HENE_LAMBDA_512",
+    "sweep_velocities",
+    "constant_velocity_sweep",
+    "presliding_experiment",
+    "closed_loop_trajectory",
+    "output_filters",
+    "IdentifiedModel",
+    "identify_testbed",
+]

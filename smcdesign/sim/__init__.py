@@ -1,0 +1,39 @@
+"""Simulation: one integrator, the open-loop and closed-loop engines, references, metrics.
+
+* :mod:`~smcdesign.sim.integrators` — the one substep rule and refinement policy;
+* :mod:`~smcdesign.sim.openloop` — :class:`Simulator` (inputs held per sample);
+* :mod:`~smcdesign.sim.closedloop` — :class:`ClosedLoop` with :class:`Instruments`;
+* :mod:`~smcdesign.sim.results` — :class:`SimResult`;
+* :mod:`~smcdesign.sim.references`, :mod:`~smcdesign.sim.metrics`.
+"""
+
+from smcdesign.errors import NonFiniteStateError
+from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim.integrators import (
+    SubstepWarning,
+    check_substeps,
+    default_substeps,
+    max_steady_speed,
+    refined_step,
+    rk4_step,
+    sliding_bristle_rate,
+)
+from smcdesign.sim.openloop import DEFAULT_SAMPLE_TIME, Simulator
+from smcdesign.sim.results import SimResult, check_finite
+
+__all__ = [
+    "Simulator",
+    "SimResult",
+    "ClosedLoop",
+    "Instruments",
+    "DEFAULT_SAMPLE_TIME",
+    "NonFiniteStateError",
+    "SubstepWarning",
+    "check_finite",
+    "check_substeps",
+    "default_substeps",
+    "max_steady_speed",
+    "refined_step",
+    "rk4_step",
+    "sliding_bristle_rate",
+]

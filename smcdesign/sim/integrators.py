@@ -1,0 +1,358 @@
+"""The one integrator of the toolbox: substep rule, RK4 ZOH step, refinement at reversals.
+
+Inputs are held (ZOH) over each sample period T; between samples the plant is integrated by
+substepped classic RK4 built symbolically in CasADi, and the whole run is one call of a
+``mapaccum`` over the samples, with no Python loop per sample (optionally compiled to C,
+``Simulator(jit=True)``).
+
+Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
+
+* accuracy of the oscillatory modes, h·ρ <= 0.3 with ρ the largest eigenvalue modulus at
+  rest (presliding pole pair ≈ 670 rad/s for the reduced model, nut mode ≈ 1.2e4 rad/s for
+  the two-mass model); at least 4;
+* stability of the sliding bristle mode, whose rate σ0|ω|/g(ω) grows with the speed:
+  h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to 2.785), ω_max the steady speed at the largest
+  torque. :func:`default_substeps` uses the actuator limit (K_u·u_max = 1 N·m: 245 rad/s,
+  3.5e5 1/s, n = 35 at 5 kHz for the testbed set); :class:`Simulator` uses by default the
+  largest torque of each run (n = 4 for the reduced, 9 for the two-mass model below ≈ 0.1 N·m).
+  Past the limit the result is wrong while finite (a 4-substep run at full torque is off by
+  millimetres), so :func:`check_substeps` warns (:class:`SubstepWarning`) after each run.
+
+Velocity reversals. At ω = 0 the LuGre model has a kink (|v| and the direction-dependent
+terms) and near it the Stribeck curve is crossed in vs/|ω̇| (≈ 15 µs at 0.06 N·m), less than a
+substep: plain RK4 loses its order there and the error of each reversal accumulates as drift
+(plain, former default of 4 substeps: 3.2 nm after 1 s of a ±0.06 N·m, 20 Hz sine; 6.3 nm after
+1 s of a ±0.1 N·m, 10 Hz square wave). By default the samples near zero speed are therefore
+refined (:func:`refined_step`): 2^L times more substeps so that h·|ω̇| <= 0.5 vs, each split at
+the predicted zero crossing; only those samples pay (0.6 % of them in the stick-slip case of
+``benchmarks/bench_sim.py``).
+
+Measured error of the slide position with the defaults, against a Radau reference of the same
+ZOH problem (rtol 1e-11 per sample; ``tests/test_simulate.py``, testbed-like friction set,
+T = 200 µs; the 1 s runs are the ``slow`` tests):
+
+=======================================  ===============  ===============
+case                                     reduced [nm]     two-mass [nm]
+=======================================  ===============  ===============
+0.01 N·m step, presliding, 0.1 s         8.2e-6           6.8e-6
+0.05 N·m step, breakaway, 0.1 s          6.5e-6           1.9e-5
+±0.06 N·m sine 20 Hz, 0.1 s / 1 s        3.7e-5 / 4.3e-4  7.9e-5 / 1.6e-4
+±0.1 N·m square 10 Hz, 0.1 s / 1 s       5.0e-5 / 2.0e-4  7.7e-4 / 3.8e-3
+-1 N·m (actuator limit), 0.1 s           8.2e-8           3.0e-6
+=======================================  ===============  ===============
+
+all below the 0.1 nm requirement. ``benchmarks/bench_sim.py`` compares the run time with a
+solve_ivp loop at equal accuracy.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import warnings
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from smcdesign._core.validate import real
+from smcdesign.plants.base import PlantModel
+
+__all__ = [
+    "rk4_step",
+    "default_substeps",
+    "SubstepWarning",
+    "check_substeps",
+    "sliding_bristle_rate",
+    "max_steady_speed",
+    "refined_step",
+    "sample_step",
+    "refine_levels",
+    "RK4_REAL_STABILITY_LIMIT",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+class SubstepWarning(RuntimeWarning):
+    """The run reached speeds at which the fixed RK4 substep is unstable for the bristle mode."""
+
+
+#: RK4's stability limit on the negative real axis, h·λ ≈ 2.785.
+RK4_REAL_STABILITY_LIMIT = 2.785
+
+#: Accuracy target for the oscillatory (linear) modes: h·ρ <= 0.3.
+_OSC_HRHO = 0.3
+
+#: Stability target for the bristle mode while sliding: h·λ_slide <= 2.0 (margin to 2.785).
+_SLIDE_HLAMBDA = 2.0
+
+#: Upper bound on the default number of substeps (degenerate friction sets, e.g. Fc = 0).
+_MAX_DEFAULT_SUBSTEPS = 4096
+
+
+def sliding_bristle_rate(model: PlantModel, speed: ArrayLike) -> FloatArray:
+    """Rate |λ| = σ0 |ω| / g(ω) [1/s] of the bristle mode of the LuGre state at screw speed ω.
+
+    While sliding, ż = ω − |ω| σ0 z / g(ω) is a stable first-order lag whose rate grows with
+    the speed; it is the stiffest mode of the plant at high speed and sets the explicit step.
+    """
+    w = np.asarray(speed, dtype=float)
+    if model.friction is None:
+        return np.zeros_like(w)
+    return model.friction.sliding_rate(w)
+
+
+def _steady_speeds(model: PlantModel, torque: float) -> tuple[float, float]:
+    """Steady sliding speed magnitudes (positive side, negative side) [rad/s] under |torque|."""
+    if model.friction is None:
+        return math.inf, math.inf
+    return model.friction.steady_speeds(torque)
+
+
+def max_steady_speed(model: PlantModel, torque: float | None = None) -> float:
+    """Largest steady sliding speed [rad/s] under a constant torque [N·m] (default: the
+    actuator limit K_u·u_max), from torque = Fc + σ2 ω on each side; ``inf`` when σ2 = 0."""
+    u = model.actuator_gain * model.u_max if torque is None else abs(float(torque))
+    return max(_steady_speeds(model, u))
+
+
+def _oscillatory_rate(model: PlantModel) -> float:
+    """Largest eigenvalue modulus [1/s] of the linearisation at rest with presliding friction."""
+    return model.oscillatory_rate()
+
+
+def _substeps_rule(model: PlantModel, T: float, rho: float, w_pos: float, w_neg: float) -> int:
+    """The two rules of :func:`default_substeps` for top speeds ``w_pos``, ``w_neg`` [rad/s]."""
+    n = max(4, int(math.ceil(T * rho / _OSC_HRHO)))
+    speeds = np.array([w for w in (w_pos, -w_neg) if math.isfinite(w) and w != 0.0])
+    if speeds.size:
+        rate = float(np.max(sliding_bristle_rate(model, speeds)))
+        if math.isfinite(rate):
+            n = max(n, int(math.ceil(T * rate / _SLIDE_HLAMBDA)))
+        else:
+            n = _MAX_DEFAULT_SUBSTEPS
+    return min(n, _MAX_DEFAULT_SUBSTEPS)
+
+
+def _check_period(T: Any) -> float:
+    return real("T", T, "s", minimum=0.0, strict=True, what="a finite sample period > 0")
+
+
+def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = None) -> int:
+    """Default RK4 substeps for ``model`` at sample time ``T`` [s] (see module docstring).
+
+    The substep h = T/n satisfies two rules, checked by the error study of
+    ``tests/test_simulate.py``:
+
+    * accuracy of the oscillatory modes: h·ρ <= 0.3, ρ the largest eigenvalue modulus of the
+      linearisation at rest with presliding friction (presliding pole pair, flexure and nut
+      modes);
+    * stability of the bristle mode while sliding: h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to
+      2.785 on the real axis), with ω_max the steady sliding speed at the actuator limit
+      K_u·u_max on each side (:func:`max_steady_speed`), or ``max_speed`` [rad/s] when given
+      (an experiment that knows its speed range). Without viscous friction the speed is
+      unbounded and only the run-time check of :func:`check_substeps` remains;
+
+    and n >= 4. The result is capped at 4096.
+    """
+    T = _check_period(T)
+    if max_speed is None:
+        w_pos, w_neg = _steady_speeds(model, model.actuator_gain * model.u_max)
+    else:
+        w_pos = w_neg = real("max_speed", max_speed, "rad/s", minimum=0.0,
+                             what="finite and >= 0")
+    return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
+
+
+def _rk4(f: ca.Function, x: Any, u: Any, h: Any, k1: Any = None) -> Any:
+    """One classic RK4 step of length ``h`` (``k1`` = f(x, u) if already known)."""
+    if k1 is None:
+        k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def rk4_step(
+    f: ca.Function, nx: int, T: float, substeps: int, *, kink_index: int | None = None
+) -> ca.Function:
+    """One ZOH sample of ``f(x, u)`` by ``substeps`` classic RK4 steps, as an SX Function.
+
+    With ``kink_index`` (the screw-speed state), each substep is split at the zero crossing of
+    that state predicted from its derivative at the substep start (Euler), so that the kink of
+    the LuGre model at zero velocity (|v| and the direction-dependent terms) falls on a step
+    boundary instead of inside an RK4 step; a substep without a predicted crossing is an
+    ordinary RK4 step followed by one of zero length. This costs two RK4 steps per substep.
+    """
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", f.size1_in(1))
+    h = T / substeps
+    xk = x
+    for _ in range(substeps):
+        if kink_index is None:
+            xk = _rk4(f, xk, u, h)
+            continue
+        k1 = f(xk, u)
+        w0 = xk[kink_index]
+        w_pred = w0 + h * k1[kink_index]
+        theta = ca.if_else(w0 * w_pred < 0, w0 / (w0 - w_pred), 1.0)
+        xc = _rk4(f, xk, u, theta * h, k1)
+        xk = _rk4(f, xc, u, (1.0 - theta) * h)
+    name = "zoh_step" if kink_index is None else "zoh_step_split"
+    return ca.Function(name, [x, u], [xk], ["x", "u"], ["xf"])
+
+
+@lru_cache(maxsize=64)
+def _cached_step(f: ca.Function, nx: int, T: float, substeps: int, kink: int | None) -> ca.Function:
+    return rk4_step(f, nx, T, substeps, kink_index=kink)
+
+
+#: Refinement near velocity reversals: substep h with h·|ω̇| <= 0.5·vs.
+_REFINE_C = 0.5
+#: ... inside the zone |ω| < 10·vs + 2·|ω̇|·T (Stribeck curve and kink at ω = 0).
+_REFINE_BAND = 10.0
+
+
+def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: Any, u: Any) -> Any:
+    """SX expression of the refinement level of a sample (-1: plain base step)."""
+    fm = model.friction
+    iw = model.drive_velocity
+    vs_min = fm.velocity_scale()
+    vs_max = fm.velocity_scale_max()
+    a = ca.fabs(model.f(x, u)[iw])
+    w = ca.fabs(x[iw])
+    need = T * a / (_REFINE_C * vs_min * substeps)
+    level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
+    crossing = ca.logic_and(w < 3.0 * a * T, a * T > 1e-3 * vs_min)
+    zone = ca.logic_and(w < _REFINE_BAND * vs_max + 2.0 * a * T, ca.logic_or(need > 1.0, crossing))
+    return ca.if_else(zone, level, -1.0)
+
+
+def _refine_switch(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
+    """``(index, x, u) -> x_next``: base plain step for index < 0, else the split step of
+    ``substeps · 2^index`` substeps (only the selected branch is evaluated)."""
+    iw = model.drive_velocity
+    coarse = _cached_step(model.f, model.nx, T, substeps, None)
+    fine = [
+        _cached_step(model.f, model.nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)
+    ]
+    return ca.Function.conditional("refine", fine, coarse)
+
+
+def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
+    """ZOH step ``(x, u) -> x_next`` with substeps refined near velocity reversals (MX Function).
+
+    Far from zero screw speed the sample is ``substeps`` plain RK4 substeps. In the zone
+    |ω| < 10 vs + 2 |ω̇| T where the Stribeck curve and the kink of the LuGre model at ω = 0
+    are met, and when the speed changes quickly there (|ω̇| T > 0.5 vs · substeps) or may
+    cross zero within the sample (|ω| < 3 |ω̇| T, unless |ω̇| T < 1e-3 vs: at rest), it is
+    ``substeps · 2^L`` substeps split at the zero crossings (:func:`rk4_step` with
+    ``kink_index``), with the smallest L <= ``levels`` such that h |ω̇| <= 0.5 vs. ω̇ is
+    evaluated at the sample start; only the selected branch is evaluated.
+    """
+    xs = ca.SX.sym("x", model.nx)
+    us = ca.SX.sym("u", 1)
+    select = ca.Function("select", [xs, us], [_refine_index(model, T, substeps, levels, xs, us)])
+    switch = _refine_switch(model, T, substeps, levels)
+    x = ca.MX.sym("x", model.nx)
+    u = ca.MX.sym("u", 1)
+    return ca.Function(
+        "zoh_step_refined", [x, u], [switch(select(x, u), x, u)], ["x", "u"], ["xf"]
+    )
+
+
+def sample_step(
+    model: PlantModel, T: float, substeps: int, levels: int | None, jit: bool
+) -> ca.Function:
+    """``(x, u) -> (x_next, h(x))`` for one sample, with as few function calls as possible:
+    one SX function without refinement; with it, an SX selector (that also evaluates h) and
+    the switch. With ``jit`` the whole is compiled to C."""
+    xs = ca.SX.sym("x", model.nx)
+    us = ca.SX.sym("u", 1)
+    if levels is None:
+        step = _cached_step(model.f, model.nx, T, substeps, None)
+        fn = ca.Function("zoh_step_y", [xs, us], [step(xs, us), model.h(xs)], ["x", "u"],
+                         ["xf", "y"])
+        if not jit:
+            return fn
+        x: Any = ca.MX.sym("x", model.nx)
+        u: Any = ca.MX.sym("u", 1)
+        outs = fn.call([x, u])
+    else:
+        sel_h = ca.Function(
+            "select_y", [xs, us],
+            [_refine_index(model, T, substeps, levels, xs, us), model.h(xs)],
+        )
+        switch = _refine_switch(model, T, substeps, levels)
+        x = ca.MX.sym("x", model.nx)
+        u = ca.MX.sym("u", 1)
+        idx, y = sel_h(x, u)
+        outs = [switch(idx, x, u), y]
+    opts: dict[str, Any] = {}
+    if jit:
+        opts = {
+            "jit": True,
+            "compiler": "shell",
+            "jit_cleanup": True,
+            "jit_temp_suffix": True,
+            "jit_options": {"flags": ["-O2"], "directory": _jit_directory(), "verbose": False},
+        }
+        try:
+            return ca.Function("zoh_step_y_jit", [x, u], outs, ["x", "u"], ["xf", "y"], opts)
+        except RuntimeError as exc:  # no working C compiler
+            warnings.warn(
+                f"JIT compilation failed, using CasADi's virtual machine instead ({exc})",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+    return ca.Function("zoh_step_y", [x, u], outs, ["x", "u"], ["xf", "y"])
+
+
+def refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
+    """Levels needed for accelerations up to 2 (|u|max + Fs)/J (factor 2: headroom)."""
+    fm = model.friction
+    a_max = 2.0 * (u_top + fm.peak_force()) / model.drive_inertia
+    need = T * a_max / (_REFINE_C * fm.velocity_scale() * substeps)
+    return max(0, min(10, int(math.ceil(math.log2(max(need, 1.0))))))
+
+
+def check_substeps(
+    model: PlantModel, T: float, substeps: int, omega: ArrayLike, *, stacklevel: int = 3
+) -> None:
+    """Warn (:class:`SubstepWarning`) if h·σ0|ω|/g(ω) exceeded RK4's stability limit 2.785.
+
+    ``omega`` is the simulated screw speed [rad/s] at the sample times. Past that limit the
+    fixed-step result is wrong (the bristle state oscillates), even while it stays finite.
+    """
+    rate = sliding_bristle_rate(model, omega)
+    if rate.size == 0:
+        return
+    k = int(np.argmax(rate))
+    h = T / substeps
+    if h * rate[k] > RK4_REAL_STABILITY_LIMIT:
+        need = int(math.ceil(T * rate[k] / _SLIDE_HLAMBDA))
+        warnings.warn(
+            f"screw speed reached {float(np.asarray(omega, float)[k]):.4g} rad/s at sample {k}: "
+            f"the bristle mode (rate {rate[k]:.4g} 1/s) is beyond RK4's stability limit with "
+            f"{substeps} substeps of {h:.3g} s; results are unreliable, use substeps >= {need}",
+            SubstepWarning,
+            stacklevel=stacklevel,
+        )
+
+
+_JIT_DIR: list[str] = []
+
+
+def _jit_directory() -> str:
+    """One private temporary folder per process for the generated C files (CasADi removes the
+    files when the compiled functions are released)."""
+    if not _JIT_DIR:
+        _JIT_DIR.append(tempfile.mkdtemp(prefix="smcdesign-jit-"))
+    return _JIT_DIR[0] + os.sep
+
+

@@ -1,0 +1,114 @@
+"""Result objects of the simulation engine (aligned, labelled signals; CSV; plot)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smcdesign._core.io import atomic_write_csv
+from smcdesign.errors import NonFiniteStateError
+
+__all__ = ["SimResult", "check_finite", "NonFiniteStateError"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Result of a sampled-data run.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N+1,)
+        Sample times [s].
+    x : ndarray, shape (N+1, nx)
+        Plant states at the sample times (state names in ``states``).
+    u : ndarray, shape (N,)
+        Motor torque held over [t_k, t_k+1) [N·m].
+    slide_position : ndarray, shape (N+1,)
+        True slide position x2 [m].
+    velocity : ndarray, shape (N+1,)
+        Screw speed [rad/s].
+    friction : ndarray, shape (N+1,)
+        Friction torque [N·m].
+    states : tuple of str
+        State names.
+    signals : dict of str -> ndarray
+        Extra per-sample signals (closed loop: command voltage, K, S, measurements, ...),
+        each of length N.
+    substeps : int or None
+        RK4 substeps per sample used by the run (``None`` if not recorded).
+    """
+
+    t: FloatArray
+    x: FloatArray
+    u: FloatArray
+    slide_position: FloatArray
+    velocity: FloatArray
+    friction: FloatArray
+    states: tuple[str, ...]
+    signals: dict[str, FloatArray] = field(default_factory=dict)
+    substeps: int | None = None
+
+    def state(self, name: str) -> FloatArray:
+        """State trajectory by name."""
+        if name not in self.states:
+            raise KeyError(f"no state {name!r}; states are {self.states}")
+        return self.x[:, self.states.index(name)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Arrays as lists, keyed by name."""
+        out: dict[str, Any] = {
+            "t": self.t.tolist(),
+            "u": self.u.tolist(),
+            "slide_position": self.slide_position.tolist(),
+            "velocity": self.velocity.tolist(),
+            "friction": self.friction.tolist(),
+        }
+        for i, s in enumerate(self.states):
+            out[f"x_{s}"] = self.x[:, i].tolist()
+        for k, v in self.signals.items():
+            out[k] = v.tolist()
+        return out
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write one row per sample k = 0..N-1 (atomic). Columns: t, states, u, signals."""
+        n = self.u.size
+        cols: dict[str, FloatArray] = {"t": self.t[:n]}
+        for i, s in enumerate(self.states):
+            cols[s] = self.x[:n, i]
+        cols["slide_position"] = self.slide_position[:n]
+        cols["friction"] = self.friction[:n]
+        cols["torque"] = self.u
+        for k, v in self.signals.items():
+            cols[k] = np.asarray(v)[:n]
+        return atomic_write_csv(path, cols, digits=12)
+
+    def plot(self, axes: Any = None) -> Any:
+        """Slide position [µm] and torque [N·m] against time. Returns the axes."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            _, axes = plt.subplots(2, 1, sharex=True)
+        axes[0].plot(self.t, self.slide_position * 1e6)
+        axes[0].set_ylabel("slide position [µm]")
+        axes[1].step(self.t[:-1], self.u, where="post")
+        axes[1].set_ylabel("torque [N·m]")
+        axes[1].set_xlabel("time [s]")
+        return axes
+
+
+def check_finite(t: FloatArray, x: FloatArray, names: tuple[str, ...]) -> None:
+    """Raise :class:`NonFiniteStateError` naming the first step with a non-finite state."""
+    bad = np.argwhere(~np.isfinite(x))
+    if bad.size:
+        k, j = int(bad[0, 0]), int(bad[0, 1])
+        raise NonFiniteStateError(
+            f"state {names[j]!r} became non-finite at step {k} (t = {t[k]:.6g} s)"
+        )
+
+
