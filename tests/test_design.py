@@ -302,3 +302,32 @@ def test_small_gain_table(study):
     assert tab.rows[1].K_fixed_V == pytest.approx(pt.K_fixed, rel=1e-15)
     assert tab.metadata["parameter_sha256"] == study.parameter_hash()
     assert tab.column("rms_error_nm").shape == (2,)
+
+
+def test_gain_bound_uses_the_models_stribeck_exponent():
+    """δ = 1 (exponential Stribeck curve): the bound is the sup of |F_ss,true − F̂_ss| over the
+    reference's speeds, with F_ss from LuGre.steady_state at the box's vertices (an
+    independent evaluation of the map). The former bound hard-coded δ = 2, which here
+    gives twice the number (the last assertion)."""
+    mech = BallScrewParams()
+    nom = dataclasses.replace(NOMINAL, delta=1.0)
+    unc = UncertaintySet(friction={"vs": (0.015, 0.025)})
+    ref = Sine(2 * NOMINAL.vs * mech.lead / (2 * math.pi * 2.0), 2.0)  # peak θ̇d = 2 vs
+    b = switching_gain_bound(mech.inertia, nom, unc, [ref], lead=mech.lead, k_u=0.1,
+                             eta=0.0, t_final=0.5)
+    t = np.arange(0.0, 0.5 + 1e-4, 2e-4)
+    v = ref.evaluate(t)[1] / mech.lead
+    f_hat = LuGre(nom).steady_state(v)
+    expect = max(
+        float(np.max(np.abs(LuGre(dataclasses.replace(nom, vs=vs)).steady_state(v) - f_hat)))
+        for vs in (0.015, 0.025)
+    )
+    # rtol: both sides evaluate the same closed form on the same grid (rounding only)
+    assert b.delta_max == pytest.approx(expect, rel=1e-12)
+    g2 = max(
+        float(np.max(np.abs(
+            LuGre(dataclasses.replace(NOMINAL, vs=vs)).steady_state(v)
+            - LuGre(NOMINAL).steady_state(v))))
+        for vs in (0.015, 0.025)
+    )
+    assert g2 > 1.5 * expect  # 1.67e-3 vs 0.84e-3 N·m: δ = 2 would overstate the bound 2x

@@ -8,8 +8,9 @@ The canonical experiments hold the velocity piecewise-linear between samples, so
 they integrate is the cumulative trapezoid rule of the samples, exactly. Dahl friction is
 rate-independent (F depends on the path of x only), so the closed forms are evaluated on that
 exact sample path and the comparison measures integration error only. The CVODES result
-(rtol = atol = 1e-10 on the state scaled by Fc/σ0, restarted at every sample) accumulates a
-few 1e-8 N over thousands of intervals: tightening it to 1e-12 changes the force by < 4e-8 N.
+(rtol = atol = 1e-10 on the state scaled by Fc/σ0, restarted at every sample) accumulates up
+to 8e-8 N over the 4000-6000 intervals used here; with rtol = atol = 1e-12 the same
+comparisons agree to 1e-9 N, so that is integration error, not a model difference.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ from smcdesign.friction.dahl import SHAPE_BAND
 RADAU_RTOL = 1e-10
 S0, FC = 1e5, 1.0  # N/m, N: the de Wit et al. (1995) stiffness and Coulomb level
 XC = FC / S0  # presliding range, 1e-5 m
-#: integration error of the canonical experiments (module docstring): 3e-8 N measured,
-#: 2e-7 N leaves margin and is 2e-7 of Fc.
+#: integration error of the canonical experiments (module docstring): up to 8e-8 N measured;
+#: 2e-7 N leaves a factor 2.5 and is 2e-7 of Fc.
 F_TOL = 2e-7
 
 
@@ -145,7 +146,9 @@ def test_simulate_velocity_matches_radau(alpha):
         refs[s0] = s0 * sol.y[0]
     assert_allclose(res.force, refs[lam * S0], rtol=0, atol=F_TOL)
     assert_allclose(res.force, refs[S0], rtol=0, atol=(1 - lam) * FC + F_TOL)
-    assert np.max(np.abs(res.force - refs[S0])) > 10 * F_TOL  # the correction matters
+    # the correction matters: without it the difference is 5-20x larger
+    err = {s0: np.max(np.abs(res.force - f)) for s0, f in refs.items()}
+    assert err[S0] > 4 * err[lam * S0]
     assert_allclose(res.z, res.force / S0, rtol=1e-15)
     # the loop: bounded by ±Fc, reaching it (α = 1) or close to it (α = 2: 1/(1 + 10) short)
     assert np.max(np.abs(res.force)) <= FC
@@ -349,15 +352,15 @@ def radau_mass(alpha, t_out, mass=1.0):
 def test_simulate_mass_matches_radau(alpha):
     # Presliding under ±0.8 Fc (undamped oscillation at sqrt(σ0) = 316 rad/s, dissipated only
     # by the hysteresis), gross sliding under −1.2 Fc, then deceleration and rest. Tightening
-    # the reference to rtol = 1e-12 changes it by < 1e-12 m; CVODES on the scaled states
-    # accumulates ~1e-11 m / 1e-9 m/s over the 600 intervals. The tolerances are 10x that
-    # and 1e-7 of the ~5 mm travel.
+    # the reference to rtol = 1e-12 changes it by < 5e-13 m, 1e-11 m/s, 2e-14 m (z). CVODES
+    # on the scaled states accumulates up to 4e-11 m, 4e-10 m/s and 1.4e-12 m (z) over the
+    # 600 intervals; the tolerances are 12-15x that (5e-10 m is 2e-7 of the 2-3 mm travel).
     t = np.linspace(0.0, 0.6, 601)
     ref = radau_mass(alpha, t)
     res = model(alpha).simulate_mass(t, np.interp(t, KNOTS_T, KNOTS_F))
     assert_allclose(res.position, ref[:, 0], rtol=0, atol=5e-10)
-    assert_allclose(res.velocity, ref[:, 1], rtol=0, atol=2e-8)
-    assert_allclose(res.z, ref[:, 2], rtol=0, atol=2e-12)
+    assert_allclose(res.velocity, ref[:, 1], rtol=0, atol=5e-9)
+    assert_allclose(res.z, ref[:, 2], rtol=0, atol=2e-11)
     # physics: presliding below Fc, gross sliding beyond it. The static deflection under
     # 0.8 Fc is ln(5) Fc/σ0 (α = 1) or 4 Fc/σ0 (α = 2, u = 1/(1 + ξ̃) = 0.2); the ramp (over
     # 2.5 periods of the presliding oscillation) overshoots it by a factor 2.0 / 2.6, while

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign._core.validate import real
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams, StribeckSide, as_friction_model, steady_state_map
 from smcdesign.sim.references import Reference
 
 __all__ = [
@@ -107,21 +107,23 @@ class UncertaintySet:
         }
 
 
-def _static_friction(v: FloatArray, p: Mapping[str, FloatArray]) -> FloatArray:
-    """F_ss(v) for parameter arrays (broadcast): sign(v) g(v) + σ2 v, sides separate."""
-    gp = p["fc"] + (p["fs"] - p["fc"]) * np.exp(-((v / p["vs"]) ** 2))
-    gn = p["fc_neg"] + (p["fs_neg"] - p["fc_neg"]) * np.exp(-((v / p["vs_neg"]) ** 2))
-    pos = gp + p["sigma2"] * v
-    neg = -gn + p["sigma2_neg"] * v
-    return np.where(v > 0, pos, np.where(v < 0, neg, 0.0))
+def _static_friction(v: FloatArray, p: Mapping[str, Any], delta: float) -> FloatArray:
+    """F_ss(v) = sign(v) g(v) + σ2 v with the sides' terms in ``p`` and Stribeck exponent
+    ``delta`` (the one map, :func:`smcdesign.friction.steady_state_map`)."""
+    pos = StribeckSide(float(p["fc"]), float(p["fs"]), float(p["vs"]), float(p["sigma2"]))
+    neg = StribeckSide(float(p["fc_neg"]), float(p["fs_neg"]), float(p["vs_neg"]),
+                       float(p["sigma2_neg"]))
+    return steady_state_map(v, pos, neg, delta)
 
 
-def _nominal_static(nominal: LuGreParams) -> dict[str, float]:
+def _nominal_static(nominal: Any) -> tuple[dict[str, float], float]:
+    """The static terms of a friction model (or parameter set) by config name, and its δ."""
+    fm = as_friction_model(nominal)
+    pos, neg = fm.sides()
     return {
-        "fc": nominal.fc, "fs": nominal.fs, "vs": nominal.vs, "sigma2": nominal.sigma2,
-        "fc_neg": nominal.fc_negative, "fs_neg": nominal.fs_negative,
-        "vs_neg": nominal.vs_negative, "sigma2_neg": nominal.sigma2_negative,
-    }
+        "fc": pos.fc, "fs": pos.fs, "vs": pos.vs, "sigma2": pos.sigma2,
+        "fc_neg": neg.fc, "fs_neg": neg.fs, "vs_neg": neg.vs, "sigma2_neg": neg.sigma2,
+    }, fm.stribeck_exponent()
 
 
 @dataclass(frozen=True)
@@ -179,7 +181,7 @@ class GainBound:
 
 def switching_gain_bound(
     j_hat: float,
-    nominal: LuGreParams,
+    nominal: Any,
     uncertainty: UncertaintySet,
     references: Sequence[Reference],
     *,
@@ -195,8 +197,9 @@ def switching_gain_bound(
     ----------
     j_hat : float
         Nominal inertia Ĵ [kg·m²].
-    nominal : LuGreParams
-        Friction model of the observer F̂ (torque units).
+    nominal : FrictionModel or parameters of a registered model
+        Friction model of the observer F̂ (torque units); its steady-state map (with its own
+        Stribeck exponent δ) is the one the bound varies.
     uncertainty : UncertaintySet
         Inertia-factor and friction ranges.
     references : sequence of Reference
@@ -227,8 +230,8 @@ def switching_gain_bound(
     a = np.concatenate(acc)
     tt = np.tile(t, len(references))
     ri = np.concatenate(ref_idx)
-    nom = _nominal_static(nominal)
-    f_hat = _static_friction(v, {k: np.asarray(x, float) for k, x in nom.items()})
+    nom, exponent = _nominal_static(nominal)
+    f_hat = _static_friction(v, nom, exponent)
     uncertain = [k for k in _STATIC_FIELDS if k in uncertainty.friction]
     jf_lo, jf_hi = uncertainty.inertia_factor
     inertia_part = max(abs(jf_lo - 1.0), abs(jf_hi - 1.0)) * j_hat * float(np.max(np.abs(a)))
@@ -247,7 +250,7 @@ def switching_gain_bound(
                 nom[neg] == nom[side]
             ):
                 par[neg] = par[side]
-        f_err = _static_friction(v, {k: np.asarray(x, float) for k, x in par.items()}) - f_hat
+        f_err = _static_friction(v, par, exponent) - f_hat
         friction_part = max(friction_part, float(np.max(np.abs(f_err))))
         for jf in sorted({jf_lo, jf_hi}):
             n_vert += 1

@@ -616,7 +616,9 @@ class DynamicFrictionFit(Estimator):
             success = True
             message = f"converged: IPOPT {status} after {iterations} iterations"
             if status != "Solve_Succeeded":
-                message += " (accepted: non-smooth problem, objective flat, shooting gaps < 1e-6)"
+                message += (f" (accepted as converged: the problem is non-smooth at rest; "
+                            f"shooting gaps {gviol:.1e} < 1e-6"
+                            f"{', objective flat over 5 iterations' if stalled else ''})")
         else:
             if status != "Maximum_Iterations_Exceeded" or gviol > 1e-6:
                 raise FloatingPointError(f"dynamic fit: IPOPT failed ({status})")

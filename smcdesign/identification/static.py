@@ -905,7 +905,7 @@ class StaticFrictionFit(Estimator):
     def _status(self, solver: str, core: _CoreFit) -> tuple[bool, str]:
         """``success`` and ``message`` from the final solves and the scale iteration."""
         labels = ["positive side", "negative side"] if self.asymmetric else ["map"]
-        solves = ", ".join(f"{lab} {sf.status}" for lab, (_m, sf) in
+        solves = ", ".join(f"{lab}: {sf.status}" for lab, (_m, sf) in
                            zip(labels, core.sides, strict=True))
         inaccurate = [lab for lab, (_m, sf) in zip(labels, core.sides, strict=True)
                       if sf.status != "optimal"]
@@ -920,7 +920,7 @@ class StaticFrictionFit(Estimator):
                 f"the robust residual scale did not settle within {_SCALE_ITERATIONS} "
                 f"iterations (cvxpy/{solver}: {solves})"
             )
-        return True, f"converged: {loss} fit, cvxpy/{solver} {solves}"
+        return True, f"converged: {loss} fit, cvxpy/{solver} ({solves})"
 
     def _bootstrap(self, v: FloatArray, f: FloatArray, solver: str, names: list[str],
                    full: _CoreFit) -> BootstrapResult:

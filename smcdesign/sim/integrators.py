@@ -233,14 +233,25 @@ def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: An
     return ca.if_else(zone, level, -1.0)
 
 
+@lru_cache(maxsize=64)
+def _split_fold(f: ca.Function, nx: int, T: float, substeps: int, kink: int) -> ca.Function:
+    """The split step of :func:`rk4_step` with ``substeps`` substeps, as a loop (MX ``mapaccum``
+    over one SX substep) instead of an unrolled graph: the same arithmetic, built in
+    milliseconds however fine the level (the unrolled 1120-substep graph took seconds)."""
+    one = rk4_step(f, nx, T / substeps, 1, kink_index=kink)
+    acc = one.mapaccum("substeps", substeps)
+    x = ca.MX.sym("x", nx)
+    u = ca.MX.sym("u", f.size1_in(1))
+    xs = acc(x, ca.repmat(u, 1, substeps))
+    return ca.Function("zoh_step_split", [x, u], [xs[:, -1]], ["x", "u"], ["xf"])
+
+
 def _refine_switch(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
     """``(index, x, u) -> x_next``: base plain step for index < 0, else the split step of
     ``substeps · 2^index`` substeps (only the selected branch is evaluated)."""
     iw = model.drive_velocity
     coarse = _cached_step(model.f, model.nx, T, substeps, None)
-    fine = [
-        _cached_step(model.f, model.nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)
-    ]
+    fine = [_split_fold(model.f, model.nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)]
     return ca.Function.conditional("refine", fine, coarse)
 
 
