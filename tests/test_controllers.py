@@ -15,7 +15,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from smcdesign.controllers import (
+    FirstDifference,
+    FrictionObserver,
     KalmanEstimator,
+    KalmanFrontEnd,
     PIDController,
     PIDParams,
     SlidingModeController,
@@ -24,6 +27,8 @@ from smcdesign.controllers import (
     lugre_observer_update,
     sliding_surface,
 )
+from smcdesign.friction import LuGre
+from smcdesign.friction.gms import GMSParams
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
 from smcdesign.rig import testbed as tbmod
@@ -407,6 +412,91 @@ def test_kalman_tracks_true_speed_given_true_input(tb, kalman):
     w_true = res.velocity[:-1]
     err = np.sqrt(np.mean((np.array(w_hat[100:]) - w_true[100:]) ** 2))
     assert err < 0.1 * np.sqrt(np.mean(w_true[100:] ** 2))
+
+
+# --------------------------------------------------------------------------------------------
+# estimation front ends and the state layout of the composed controllers
+# --------------------------------------------------------------------------------------------
+def test_first_difference_in_drive_and_measured_units():
+    """θ = y/l, θ̇ = (θ − θ_prev)/T (drive) or ((y − y_prev)/T)/l (measured); the next state is
+    the current position in the same units; the rest and linearisation states are consistent
+    (the difference of the linearisation state at y = 0 is the requested velocity)."""
+    lead, T = MECH.lead, 2e-4
+    fd = FirstDifference(lead, T)
+    assert fd.state_names == ("theta_prev",)
+    xn, th, w = fd.step_expr(np.array([1e-3]), 2e-6, None)
+    assert float(th) == 2e-6 / lead
+    assert float(w) == (2e-6 / lead - 1e-3) / T
+    assert float(xn) == float(th)
+    np.testing.assert_array_equal(fd.initial_state(2e-6), [2e-6 / lead])
+    est = fd.estimate_expr(fd.linearization_state(0.3), 0.0)
+    assert float(est.velocity) == pytest.approx(0.3, rel=1e-15)
+    fm = FirstDifference(lead, T, coordinate="measured")
+    assert fm.state_names == ("y_prev",)
+    est = fm.estimate_expr(np.array([1e-6]), 3e-6)
+    assert float(est.measured_velocity) == (3e-6 - 1e-6) / T
+    assert float(est.velocity) == (3e-6 - 1e-6) / T / lead
+    assert float(fm.advance_expr(est, None)) == 3e-6
+    est = fm.estimate_expr(fm.linearization_state(0.3), 0.0)
+    assert float(est.velocity) == pytest.approx(0.3, rel=1e-14)
+    with pytest.raises(ValueError, match="coordinate"):
+        FirstDifference(lead, T, coordinate="slide")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="transmission"):
+        FirstDifference(0.0, T)
+
+
+def test_kalman_front_end_rest_state_and_step(tb, kalman):
+    """At rest at y0 every body of the two-mass model is at y0 (θ = y0/l_p), velocities 0:
+    the plant's own rest state; a measurement equal to the rest output is no innovation, so
+    the step from rest at y0 stays there. θ̂, θ̂̇ are read at the filter's drive indices."""
+    fe = KalmanFrontEnd(kalman, tb.mech.lead)
+    assert fe.state_names == ("theta_prev",) + tuple(f"xhat_{i}" for i in range(kalman.nx))
+    y0 = 3e-6
+    x0 = fe.initial_state(y0)
+    plant_rest = tb.nominal_plant().initial_state(y0)[: kalman.nx]
+    np.testing.assert_allclose(x0[1:], plant_rest, rtol=1e-15, atol=0.0)
+    assert x0[0] == y0 / tb.mech.lead
+    est = fe.estimate_expr(x0, float((kalman.C @ x0[1:])[0]))
+    assert float(est.position) == pytest.approx(y0 / tb.mech.lead, rel=1e-12)
+    assert float(est.velocity) == pytest.approx(0.0, abs=1e-12)
+    xn = np.asarray(ca.DM(fe.advance_expr(est, 0.0))).ravel()
+    np.testing.assert_allclose(xn, x0, rtol=1e-9, atol=1e-12)  # velocities ~1e-15 (rounding)
+    xl = fe.linearization_state(0.2)
+    assert xl[1 + kalman.drive_velocity] == 0.2
+    bad = dataclasses.replace(kalman, drive_velocity=kalman.nx)
+    with pytest.raises(ValueError, match="drive_velocity"):
+        KalmanFrontEnd(bad, tb.mech.lead)
+
+
+@pytest.mark.parametrize("v", [0.0, 1e-3, -0.4])
+def test_friction_observer_is_the_models_observer(v):
+    obs = FrictionObserver(BIASED, 2e-4)
+    z, f = obs.step_expr(2e-4, v)
+    zr, fr = LuGre(BIASED).observer_update(2e-4, v, 2e-4)
+    assert float(z) == float(zr) and float(f) == float(fr)
+    none = FrictionObserver(None, 2e-4)
+    assert none.state_names == ("z_hat",) and none.model is None
+    z, f = none.step_expr(1.0, v)
+    assert float(z) == 1.0 and float(f) == 0.0
+
+
+def test_composed_layouts(tb, kalman):
+    """The state vector: the front end's first state, ω_prev, ∫e, the observer's states, the
+    input history, then the front end's others (the Kalman filter's)."""
+    hist = ("u1", "u2", "u3", "um_prev", "f_prev")
+    c = SlidingModeController(_params(friction=BIASED))
+    assert c.state_names == ("theta_prev", "omega_prev", "e_int", "z_hat") + hist
+    assert isinstance(c.front_end, FirstDifference)
+    gms = GMSParams(k=(10.0, 20.0, 30.0), alpha=(0.2, 0.3, 0.5), sigma1=0.01, sigma2=0.004,
+                    fc=0.025, fs=0.033, vs=0.02)
+    c = SlidingModeController(_params(friction=gms, T=tb.T, kalman=kalman))
+    assert isinstance(c.front_end, KalmanFrontEnd)
+    assert c.state_names == (("theta_prev", "omega_prev", "e_int", "z_hat_1", "z_hat_2",
+                              "z_hat_3") + hist + tuple(f"xhat_{i}" for i in range(kalman.nx)))
+    xl = c.linearization_state(0.2)
+    assert xl[c.state_names.index("xhat_1")] == 0.2
+    pid = PIDController(PIDParams(kp=1e4, friction=gms))
+    assert pid.state_names == ("y_prev", "e_int", "ed_f", "z_hat_1", "z_hat_2", "z_hat_3")
 
 
 # --------------------------------------------------------------------------------------------

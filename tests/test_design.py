@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,30 +45,61 @@ def point(study):
 # ---------------------------------------------------------------------------------------
 # configuration
 # ---------------------------------------------------------------------------------------
+LEGACY_STUDY = Path(__file__).parent / "data" / "legacy_study.toml"
+
+
 def test_default_study_matches_the_testbed_numbers(study, testbed_raw):
+    """One configuration: the study's true plant is the rig of `reproduce` (J_rot 8 % above
+    Table 1), its nominal plant what the controller is told (Table 1's J)."""
     assert study.source == str(DEFAULT_STUDY)
     assert study.friction_true == LuGreParams(**testbed_raw)
-    assert study.mech == BallScrewParams()
+    assert study.plant_true.mech == dataclasses.replace(BallScrewParams(), j_rot=6.4e-5)
+    assert study.plant_nominal.rigid_inertia == pytest.approx(6.728e-5, rel=1e-15)
+    assert study.mech == study.plant_nominal.mech
     assert study.T == 2e-4
     assert study.instruments.delay == 1
     assert study.grid.payload_kg == (0.0, 5.0)
     h = study.parameter_hash()
     assert len(h) == 64 and int(h, 16) >= 0
-    assert h == parameter_hash(study.mech, study.friction_true, study.friction_nominal)
-    other = dataclasses.replace(study.friction_true, sigma0=31.0)
-    assert parameter_hash(study.mech, other, study.friction_nominal) != h
     assert study.to_dict()["uncertainty"]["inertia_factor"] == [0.9, 1.2]
 
 
-def _write(tmp_path, text, name="s.toml"):
+def test_parameter_hash_follows_the_physics(tmp_path, study):
+    """The hash changes with a rig parameter and not with a comment or a grid setting."""
     base = DEFAULT_STUDY.read_text(encoding="utf-8")
+    same = tmp_path / "same.toml"
+    same.write_text("# a comment\n" + base.replace("t_final = 0.4", "t_final = 0.3"),
+                    encoding="utf-8")
+    assert load_study(same).parameter_hash() == study.parameter_hash()
+    other = tmp_path / "other.toml"
+    other.write_text(base.replace("sigma0 = 30.0", "sigma0 = 31.0"), encoding="utf-8")
+    assert load_study(other).parameter_hash() != study.parameter_hash()
+    # the former helper still fingerprints parameter objects
+    h = parameter_hash(study.mech, study.friction_true, study.friction_nominal)
+    assert h != parameter_hash(study.mech, dataclasses.replace(study.friction_true, sigma0=31.0),
+                               study.friction_nominal)
+
+
+def test_former_study_file_still_loads(study):
+    """tests/data/legacy_study.toml is the former bundled study.toml: it is translated into the
+    one schema (same Table 1 plant for truth and design, seed 0)."""
+    old = load_study(LEGACY_STUDY)
+    assert old.plant_true.mech == BallScrewParams()
+    assert old.friction_true == study.friction_true
+    assert old.friction_nominal == study.friction_nominal
+    assert old.instruments.seed == 0
+    assert old.design == study.design and old.grid == study.grid
+
+
+def _write(tmp_path, text, name="s.toml"):
+    base = LEGACY_STUDY.read_text(encoding="utf-8")
     p = tmp_path / name
     p.write_text(base + "\n" + text, encoding="utf-8")
     return p
 
 
 def _replace(tmp_path, old, new):
-    base = DEFAULT_STUDY.read_text(encoding="utf-8")
+    base = LEGACY_STUDY.read_text(encoding="utf-8")
     assert old in base
     p = tmp_path / "s.toml"
     p.write_text(base.replace(old, new), encoding="utf-8")
@@ -78,10 +110,12 @@ def _replace(tmp_path, old, new):
     "old,new,match",
     [
         ("k_flex = 5.0", "k_flxe = 5.0", r"\[design\] unknown key\(s\): k_flxe"),
-        ("noise_std = 0.5e-9", "noise_std = -1.0", r"\[instruments\] noise_std"),
+        ("noise_std = 0.5e-9", "noise_std = -1.0", r"\[rig.instruments\] noise_std.*"
+         r"former study schema.*\[instruments\] -> \[rig.instruments\]"),
         ("inertia_factor = [0.9, 1.2]", "inertia_factor = [1.2, 0.9]",
          r"\[uncertainty\] inertia_factor"),
-        ("sigma0 = 30.0", 'sigma0 = "stiff"', r"\[friction.true\] sigma0"),
+        ("sigma0 = 30.0", 'sigma0 = "stiff"', r"\[rig.friction\] sigma0.*"
+         r"\[friction.true\] -> \[rig.friction\]"),
         ("t_start = 0.1", "t_start = 5.0", r"\[grid\] t_start"),
         ('gain = "variable"', 'gain = "adaptive"', r"\[controller\] gain"),
         ("payload_kg = [0.0, 5.0]", "payload_kg = [5.0, 0.0]", r"\[grid\] payload_kg"),

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from smcdesign.friction import (
     GMS,
@@ -83,15 +84,16 @@ def jac_v_ref(z, v, p=GMS3_RAW):
 # (a) prescribed velocity against Radau, N = 3
 # ---------------------------------------------------------------------------------------
 def test_simulate_velocity_matches_radau(gms3):
-    """v = V (cos ωt + 0.5): two reversals per period, peak 3 vs. Radau integrates the exact
-    cosine, the model holds the 1600 samples per period piecewise-linear: the interpolation
-    error of v is h²ω²V/8 = 2.9e-9 m/s (h = 3.9e-4 s, ω = 10 rad/s, V = 1.5e-3 m/s), times
-    ∂F/∂v = Σσ1 + σ2 = 80.4 N·s/m while the elements are in presliding gives 2.3e-7 N; the
-    measured difference is 2.2e-7 N (CVODES alone: < 1e-8 N). 5e-7 N is 1/1000 of the
-    loop width."""
+    """v = V (cos ωt + 0.5): two reversals per period, peak 2.25 vs. Radau integrates the
+    exact cosine; the model holds the 3200 samples per period piecewise-linear, so the
+    position it integrates is the trapezoid rule of v, off by δx = h²|v'(t) − v'(0)|/12
+    <= h²Vω/6 = 9.6e-12 m (h = 2e-4 s, ω = 10 rad/s, V = 1.5e-3 m/s). Elements follow x with
+    slope dz_i/dx = 1 − sgn(v) z_i/Δ_i ∈ [0, 2], so δz_i <= 2δx = 2e-11 m and
+    δF ≈ Σ k_i δz_i <= 2.7e-6 N. Measured: 1.3e-6 N and 2e-11 m, halving (h²) when the
+    samples are doubled and unchanged when both integrators are tightened to 1e-12."""
     w, vamp = 10.0, 1.5e-3
     period = 2 * np.pi / w
-    t = np.linspace(0.0, 2 * period, 2 * 1600 + 1)
+    t = np.linspace(0.0, period, 3200 + 1)
 
     def vel(tt):
         return vamp * (math.cos(w * tt) + 0.5)
@@ -105,8 +107,8 @@ def test_simulate_velocity_matches_radau(gms3):
     f_ref = np.array([force_ref(z, vv) for z, vv in zip(sol.y.T, v, strict=True)])
     res = gms3.simulate_velocity(t, v)
     assert res.z.shape == (t.size, 3)
-    assert_allclose(res.force, f_ref, rtol=0, atol=5e-7)
-    assert_allclose(res.z, sol.y.T, rtol=0, atol=1e-11)
+    assert_allclose(res.force, f_ref, rtol=0, atol=3e-6)
+    assert_allclose(res.z, sol.y.T, rtol=0, atol=3e-11)
     # hysteresis: between the reversals the force spans most of ±(Fs + σ2 v)
     assert np.max(res.force) > 1.0 and np.min(res.force) < -1.0
 
@@ -233,9 +235,11 @@ def test_inner_loop_return_point_memory_gms_vs_lugre():
     force should be the one of the first visit of x_B. With N = 10 elements the miss is
     14 % of the inner loop's force amplitude (0.094 N of 0.65 N); a single LuGre state with
     the same total stiffness misses by 38 % (0.37 N of 0.96 N), 4x more in absolute terms.
-    Tolerances: 0.2 and 0.3 of the amplitude bracket the two with margin; the continued
-    branch (wiping-out) is checked 10 µm further on. Neither closes exactly: the smooth
-    element is a Dahl element, not a stick/slip one (see the GMS module docstring)."""
+    Tolerances: 0.2 and 0.3 of the amplitude bracket the two with margin. Wiping-out, 10 µm
+    past x_B: GMS is 0.013 N from the branch without the loop, LuGre 0.031 N. Neither closes
+    exactly, and the advantage depends on the loop (for loops of 0.1 D it shrinks, and far
+    outside LuGre's presliding range LuGre closes better): the smooth element is a Dahl
+    element, not a stick/slip one (see the GMS module docstring)."""
     e = memory_errors(10)
     miss_g, amp_g, f_g = e["gms"]
     miss_l, amp_l, f_l = e["lugre"]
@@ -256,7 +260,7 @@ def test_inner_loop_return_point_memory_gms_vs_lugre():
 
 def test_return_point_miss_does_not_vanish_with_more_elements():
     """The smooth variant's miss is set by the element shape, not by N: 30 elements over
-    the same range miss by about as much as 10 (15 % vs 14 % of the amplitude)."""
+    the same range miss by about as much as 10 (16 % vs 14 % of the amplitude)."""
     m10, a10, _ = memory_errors(10)["gms"]
     m30, a30, _ = memory_errors(30)["gms"]
     assert abs(m30 / a30) > 0.8 * abs(m10 / a10)
@@ -265,8 +269,8 @@ def test_return_point_miss_does_not_vanish_with_more_elements():
 # ---------------------------------------------------------------------------------------
 # (d) mass simulation against Radau
 # ---------------------------------------------------------------------------------------
-KNOTS_T = np.array([0.0, 0.5, 1.0, 2.0, 2.5, 3.0])
-KNOTS_F = np.array([0.0, 1.4, 1.4, -1.6, -1.6, 0.0])  # N: 0.93 Fs, then beyond Fs
+KNOTS_T = np.array([0.0, 0.15, 0.3, 0.6, 0.8, 1.0])
+KNOTS_F = np.array([0.0, 0.8, 0.8, -1.6, -1.6, 0.0])  # N: below Fc, then beyond Fs
 
 
 def radau_mass(t_out, mass=1.0):
@@ -302,19 +306,26 @@ def radau_mass(t_out, mass=1.0):
 
 
 def test_simulate_mass_matches_radau(gms3):
-    # Tightening the reference to rtol = 1e-12 changes it by < 1e-12 m. The tolerances are
-    # 10x the measured CVODES accumulation over the 600 intervals (see the report in the
-    # module of the Dahl test for the method); 1e-9 m is 1e-6 of the travel.
-    t = np.linspace(0.0, 3.0, 601)
+    # Tightening the reference to rtol = 1e-12 changes it by < 1e-12 m, 1e-12 m/s, 4e-15 m
+    # (z). The model's differences are CVODES error (they drop 100x or more at
+    # rtol = atol = 1e-12): up to 1.6e-9 m, 4.8e-9 m/s and 3.3e-13 m (z) over the 600
+    # intervals. Tolerances are 3-6x that; 5e-9 m is 1.2e-7 of the 42 mm travel.
+    t = np.linspace(0.0, 1.0, 601)
     ref = radau_mass(t)
     res = gms3.simulate_mass(t, np.interp(t, KNOTS_T, KNOTS_F))
-    assert_allclose(res.position, ref[:, 0], rtol=0, atol=1e-9)
-    assert_allclose(res.velocity, ref[:, 1], rtol=0, atol=1e-8)
-    assert_allclose(res.z, ref[:, 2:], rtol=0, atol=1e-12)
-    # physics: presliding under 0.93 Fs (each element below its share), sliding under −1.6 N
-    k1 = int(np.searchsorted(t, 1.0))
-    assert np.max(np.abs(ref[:k1, 0])) < 3 * np.max(A3 * 1.5 / K3)
-    assert ref[int(np.searchsorted(t, 2.5)), 1] < -0.01
+    assert_allclose(res.position, ref[:, 0], rtol=0, atol=5e-9)
+    assert_allclose(res.velocity, ref[:, 1], rtol=0, atol=2e-8)
+    assert_allclose(res.z, ref[:, 2:], rtol=0, atol=2e-12)
+    # physics: under 0.8 N < Fc no steady sliding exists, the mass stays within a few times
+    # the quasi-static virgin deflection (Σ α_i Fs (1 − exp(−x/Δ_i)) = 0.8 N, x = 8.9 µm);
+    # under −1.6 N > Fs it slides
+    delta_i = A3 * 1.5 / K3
+    x_static = brentq(lambda x: np.sum(A3 * 1.5 * (1 - np.exp(-x / delta_i))) - 0.8, 0, 1e-3)
+    assert x_static == pytest.approx(8.91e-6, rel=1e-3)
+    k1 = int(np.searchsorted(t, 0.3))
+    for x in (ref[:, 0], res.position):
+        assert x_static < np.max(np.abs(x[:k1])) < 3 * x_static
+    assert ref[int(np.searchsorted(t, 0.8)), 1] < -0.01
 
 
 # ---------------------------------------------------------------------------------------
@@ -328,7 +339,8 @@ def test_observer_update_is_exact_for_held_velocity(gms3):
                 zn, fh = gms3.observer_update(z0, v, T)
                 zn = np.asarray(zn).ravel()
                 r = gms3.simulate_velocity(np.array([0.0, T]), np.array([v, v]), z0=z0)
-                assert_allclose(zn, r.z[-1], rtol=0, atol=1e-15)
+                # CVODES on z_i/Δ_i (Δ_i >= 7.5e-6 m), a_i T up to 60: measured <= 3e-14 m
+                assert_allclose(zn, r.z[-1], rtol=0, atol=1e-13)
                 assert float(fh) == pytest.approx(force_ref(zn, v), rel=1e-12, abs=1e-14)
     # symbolic use and stability for a·T >> 1 (the explicit Euler step would diverge)
     zs, vs = ca.SX.sym("z", 3), ca.SX.sym("v")

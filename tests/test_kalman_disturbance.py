@@ -33,6 +33,19 @@ def test_disturbance_state_converges_to_a_constant_input_torque() -> None:
     assert xh[-1] == pytest.approx(d0, rel=1e-2)
 
 
+def test_estimator_carries_drive_indices_and_rest_direction() -> None:
+    """design_kalman records where θ, θ̇ are and the rest state (the plant's rest direction,
+    0 for the disturbance state), so the Kalman front end never guesses from state names."""
+    plant = two_mass_model(BallScrewParams(), FRICTION)
+    for dn in (None, 1e-4):
+        kf = design_kalman(plant, 2e-4, disturbance_noise=dn)
+        assert (kf.drive_position, kf.drive_velocity) == (0, 1)
+        assert kf.rest_direction is not None and len(kf.rest_direction) == kf.nx
+        assert kf.rest_direction[:6] == plant.rest_direction
+        if dn is not None:
+            assert kf.rest_direction[-1] == 0.0
+
+
 def test_disturbance_noise_must_be_positive() -> None:
     plant = two_mass_model(BallScrewParams(), FRICTION)
     with pytest.raises(ValueError, match="disturbance_noise"):

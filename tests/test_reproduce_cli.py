@@ -102,10 +102,12 @@ frequency_hz = 2.0
     "text, needle",
     [
         ("duration = 0.1\n[controller]\nkind = 'bogus'\n[reference]\nkind='step'\namplitude=1e-6\n",
-         "kind must be"),
+         "[controller] kind"),
         ("duration = 0.1\n[controller]\nkind = 'vgsmc'\nlam = -1.0\n"
          "[reference]\nkind='step'\namplitude=1e-6\n", "lam"),
-        ("duration = 0.1\n[controller]\nkind = 'vgsmc'\n", "reference"),
+        ("duration = 0.1\n[controller]\nkind = 'vgsmc'\nlamda = 150.0\n", "lamda"),
+        ("duration = 0.1\n[reference]\nkind = 'sine'\namplitude = 1e-6\nfreq = 2.0\n",
+         "[reference]"),
         ("duration = 0.1\nbogus = 1\n", "unknown key"),
         ("duration = [\n", "invalid TOML"),
     ],

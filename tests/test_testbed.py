@@ -26,20 +26,28 @@ def tb() -> tbmod.Testbed:
 
 @pytest.fixture(scope="module")
 def cfg() -> dict[str, Any]:
-    return tbmod.load_toml(tbmod.default_testbed_path())
+    from smcdesign._core.tomlconfig import read_toml
+
+    return read_toml(tbmod.default_testbed_path())
 
 
 # --------------------------------------------------------------------------------------------
 # the bundled config
 # --------------------------------------------------------------------------------------------
 def test_bundled_config_loads(tb, cfg):
-    assert tb.T == cfg["sampling"]["T"] == 2e-4
-    assert tb.mech.j_rot == cfg["true"]["mech"]["j_rot"]
+    assert tb.T == cfg["rig"]["sample_time"] == 2e-4
+    assert tb.mech.j_rot == cfg["rig"]["plant"]["j_rot"]
     assert tb.friction.asymmetric  # the direction bias of Fig. 2
     assert tb.friction.fs_negative < tb.friction.fs
     assert not tb.friction_hat.asymmetric  # the controller's hand estimate is symmetric
     assert tb.instruments.delay == 1
-    assert tb.j_hat == cfg["nominal"]["j_hat"]
+    assert tb.j_hat == pytest.approx(cfg["nominal"]["inertia"], rel=1e-15)
+
+
+def test_former_testbed_file_still_loads_the_same_rig(tb):
+    """tests/data/legacy_testbed.toml is the former bundled testbed.toml (same numbers)."""
+    old = tbmod.Testbed.load(Path(__file__).parent / "data" / "legacy_testbed.toml")
+    assert old == tb
 
 
 def test_nominal_mechanics_have_the_nominal_inertia(tb):
@@ -179,11 +187,13 @@ def _toml_value(v: Any) -> str:
         return repr(v)
     if isinstance(v, str):
         return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(v)
 
 
 def _dump_toml(cfg: dict[str, Any]) -> str:
-    """Minimal TOML writer for nested tables of scalars (enough for testbed.toml)."""
+    """Minimal TOML writer for nested tables of scalars and lists (enough for default.toml)."""
     lines: list[str] = []
 
     def table(node: dict[str, Any], prefix: str) -> None:
@@ -226,26 +236,42 @@ def test_dumped_config_round_trips(tmp_path, tb, cfg):
 @pytest.mark.parametrize(
     ("key", "value", "fragments"),
     [
-        ("instruments", ..., ["missing table [instruments]"]),
-        ("nominal.friction", ..., ["missing table [nominal.friction]"]),
-        ("true", ..., ["missing table [true.mech]"]),
-        ("sampling", 5, ["[sampling] must be a table"]),
-        ("true.mech.k_f", -1.0, ["[true.mech]", "k_f"]),
-        ("true.mech.k_f", "stiff", ["[true.mech]", "k_f"]),
-        ("true.mech.k_rotor", 1.0, ["[true.mech]", "k_rotor"]),
-        ("true.friction.fs", 0.01, ["[true.friction]", "fs"]),
-        ("true.friction.sigma0", ..., ["[true.friction]", "sigma0"]),
+        ("rig", 5, ["[rig] must be a table"]),
+        ("rig.plant", 5, ["[rig.plant] must be a table"]),
+        ("rig.plant.k_f", -1.0, ["[rig.plant]", "k_f"]),
+        ("rig.plant.k_f", "stiff", ["[rig.plant]", "k_f"]),
+        ("rig.plant.k_f", True, ["[rig.plant]", "k_f"]),
+        ("rig.plant.k_rotor", 1.0, ["[rig.plant]", "k_rotor"]),
+        ("rig.plant.kind", "ballscrew", ["[rig.plant]", "ballscrew"]),
+        ("rig.plant.kind", ..., ["[rig.plant]", "kind"]),
+        ("rig.friction.fs", 0.01, ["[rig.friction]", "fs"]),
+        ("rig.friction.sigma0", ..., ["[rig.friction]", "sigma0"]),
+        ("rig.friction.sigma0", "30", ["[rig.friction]", "sigma0"]),
+        ("rig.friction.model", "coulomb", ["[rig.friction]", "coulomb"]),
         ("nominal.friction.sigma3", 1.0, ["[nominal.friction]", "sigma3"]),
-        ("instruments.delay", 2, ["[instruments]", "delay"]),
-        ("instruments.noise_std", -1e-9, ["[instruments]", "noise_std"]),
-        ("instruments.gain", 1.0, ["[instruments]", "gain"]),
-        ("sampling.T", 0.0, ["[sampling]", "T"]),
-        ("sampling.T", ..., ["[sampling]", "T"]),
-        ("nominal.j_hat", "x", ["[nominal]", "j_hat"]),
+        ("rig.instruments.delay", 2, ["[rig.instruments]", "delay"]),
+        ("rig.instruments.delay", True, ["[rig.instruments]", "delay"]),
+        ("rig.instruments.noise_std", -1e-9, ["[rig.instruments]", "noise_std"]),
+        ("rig.instruments.gain", 1.0, ["[rig.instruments]", "gain"]),
+        ("rig.instruments.seed", "abc", ["[rig.instruments]", "seed"]),
+        ("rig.sample_time", 0.0, ["[rig]", "sample_time"]),
+        ("rig.sample_time", True, ["[rig]", "sample_time"]),
+        ("rig.sample_tme", 2e-4, ["[rig]", "sample_tme"]),
+        ("nominal.inertia", "x", ["[nominal]", "inertia"]),
         ("nominal.k_u", -0.1, ["[nominal]", "k_u"]),
+        ("nominal.kind", "linear_stage", ["[nominal]", "kind"]),
         ("controller.lam", -1.0, ["[controller]", "lam"]),
         ("controller.eta", -0.01, ["[controller]", "eta"]),
         ("controller.kalman_process_noise", 0.0, ["[controller]", "kalman_process_noise"]),
+        ("controller.kalman", "false", ["[controller]", "kalman"]),
+        ("controller.kind", 5, ["[controller]", "kind"]),
+        ("controller.name", "my controller", ["[controller]", "name"]),
+        ("controller.lamda", 150.0, ["[controller]", "lamda"]),
+        ("samplng", {"T": 1.0}, ["unknown", "samplng"]),
+        ("duration", True, ["duration"]),
+        ("duration", 1e308, ["duration"]),
+        ("seed", 1.5, ["seed"]),
+        ("reference.kind", "ramp", ["[reference]", "ramp"]),
     ],
 )
 def test_config_errors_name_file_table_and_key(tmp_path, cfg, key, value, fragments):

@@ -1,6 +1,6 @@
 """Sub-commands ``analyze``, ``gains`` and ``codegen`` (registered by :func:`register`).
 
-Each runs on the bundled default study (``smcdesign/data/study.toml``) unless ``--config``
+Each runs on the bundled default study (``smcdesign/data/default.toml``) unless ``--config``
 names another; only ``--out`` is required::
 
     smcdesign analyze --out A.json        # linear analysis + robust certificate (JSON)
@@ -75,7 +75,7 @@ def analysis_report(study: Any) -> dict[str, Any]:
     jf = unc.inertia_factor
     s0 = unc.range_of("sigma0", study.friction_nominal)
     cert = robust_certificate(
-        pt.mech, study.friction_true, p, inertia=(jf[0] * p.j_hat, jf[1] * p.j_hat),
+        pt.plant_true, None, p, inertia=(jf[0] * p.j_hat, jf[1] * p.j_hat),
         sigma0=s0, K=K_fix, grid=a.certificate_grid,
     )
     margins = dl.margins.to_dict() if dl.margins is not None else {}
@@ -184,7 +184,7 @@ def run_codegen(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``analyze``, ``gains`` and ``codegen`` sub-commands."""
-    cfg_help = "study TOML (default: the bundled smcdesign/data/study.toml)"
+    cfg_help = "configuration TOML (default: the bundled smcdesign/data/default.toml)"
 
     p = sub.add_parser("analyze", help="linearised analysis and robust certificate (JSON)",
                        description=run_analyze.__doc__)

@@ -1,14 +1,16 @@
 """Sliding mode controllers of the paper: fixed-gain (eq. 8) and variable-gain (eqs. 12–16).
 
 Notation (screw coordinates, SI): θ = x2 / l_p is the measured screw angle [rad] (the slide
-position from the interferometer mapped through the lead), e = θd − θ, and
+position from the interferometer mapped through the lead; for a direct drive, whose
+transmission is 1, θ is the measured position [m] and torques are forces [N]), e = θd − θ, and
 
     S    = Ĵ (ė + 2λ e + λ² ∫e dt)                                   (eq. 5)
     u_eq = Ĵ θ̈d + F̂ + Ĵ (2λ ė + λ² e)                                (eq. 7)
     u    = u_eq + K sgn(S)                                           (eq. 8)
 
-with θ̇ by first difference and θ̈ by difference of θ̇ (as the paper does), F̂ from a LuGre
-observer with nominal parameters, and the switching gain K either fixed or variable:
+with θ̇ by first difference and θ̈ by difference of θ̇ (as the paper does) or θ, θ̇ from a
+Kalman filter, F̂ from a friction observer with nominal parameters (LuGre in the paper), and
+the switching gain K either fixed or variable:
 
     u_m = Ĵ θ̈ + F̂,  K = |u − u_m| + η                                (eqs. 12–16)
 
@@ -25,10 +27,20 @@ accelerations over [k−2, k), driven by u[k−2−d] and u[k−1−d], so
 
 which is the estimate of |J̃θ̈ + F̃| that the paper's argument (eq. 13) needs; the switching
 term it contains is then seen in θ̈ and cancels. Both are selectable and both are reported.
+(With the Kalman front end, θ̂̇[k] − θ̂̇[k−1] was predicted with the single input u[k−1−d]
+net of F̂[k−1], and that is the pair; each front end declares its pairing, see
+:meth:`~smcdesign.controllers.frontends.MotionFrontEnd.paired_input_expr`.)
+
+The estimation is not inlined: :class:`SlidingModeController` composes a motion front end
+(:class:`~smcdesign.controllers.frontends.FirstDifference` or
+:class:`~smcdesign.controllers.frontends.KalmanFrontEnd`), a
+:class:`~smcdesign.controllers.frontends.FrictionObserver` and the surface/switching law
+(:meth:`SlidingModeController.switching_gain_expr`, :meth:`SlidingModeController.switch_expr`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -36,11 +48,33 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from smcdesign.controllers.base import DiscreteController, check_choice_int, check_gain
-from smcdesign.controllers.frontends import KalmanEstimator
+from smcdesign._core.validate import real
+from smcdesign.controllers.base import (
+    ControllerContext,
+    ControllerKind,
+    DiscreteController,
+    Option,
+    check_choice_int,
+    check_gain,
+)
+from smcdesign.controllers.frontends import (
+    FirstDifference,
+    FrictionObserver,
+    KalmanEstimator,
+    KalmanFrontEnd,
+    MotionFrontEnd,
+    design_kalman,
+)
 from smcdesign.friction import FrictionModel, as_friction_model
 
-__all__ = ["SMCParams", "SlidingModeController", "sliding_surface"]
+__all__ = [
+    "SMCParams",
+    "SlidingModeController",
+    "sliding_surface",
+    "motion_front_end",
+    "VGSMC_KIND",
+    "SMC_KIND",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -96,8 +130,9 @@ class SMCParams:
         frictionless) two-mass model, as in the paper (Section 2: θ, θ̇ are estimated, x1,
         ẋ1 by a Kalman filter), instead of first differences of the measured slide position.
         The filter is driven by the applied torque minus F̂, so the switching action is
-        seen in the estimated acceleration; θ̈ is the difference of θ̂̇. Its first state must
-        be θ and its second θ̇, its output the slide position [m].
+        seen in the estimated acceleration; θ̈ is the difference of θ̂̇. θ and θ̇ are read at
+        its ``drive_position`` and ``drive_velocity`` indices, its output is the slide
+        position [m].
     """
 
     lam: float
@@ -159,11 +194,9 @@ class SMCParams:
         return self.friction
 
 
-_STATES = (
-    "theta_prev",  # measured screw angle at k-1 [rad]
-    "omega_prev",  # first-difference velocity at k-1 [rad/s]
-    "e_int",  # ∫e dt [rad·s]
-    # then the friction observer's states (one unused state without friction), then:
+#: The law's own states (between the front end's first state and its others).
+_LAW_STATES = ("omega_prev", "e_int")  # velocity estimate at k-1 [rad/s], ∫e dt [rad·s]
+_HISTORY = (
     "u1",  # commanded (saturated) torque at k-1 [N·m]
     "u2",  # ... at k-2
     "u3",  # ... at k-3
@@ -172,8 +205,24 @@ _STATES = (
 )
 
 
+def motion_front_end(params: SMCParams) -> MotionFrontEnd:
+    """The position/velocity front end the parameters ask for: a :class:`KalmanFrontEnd`
+    when ``params.kalman`` is set, else a :class:`FirstDifference` in drive units."""
+    if params.kalman is not None:
+        return KalmanFrontEnd(params.kalman, params.lead)
+    return FirstDifference(params.lead, params.T, coordinate="drive")
+
+
 class SlidingModeController(DiscreteController):
     """Fixed- or variable-gain sliding mode controller (see module docstring).
+
+    Composes a motion front end (:class:`~smcdesign.controllers.frontends.FirstDifference`
+    or :class:`~smcdesign.controllers.frontends.KalmanFrontEnd`, :attr:`front_end`), the
+    friction observer (:attr:`friction_observer`) and the surface/switching law.
+
+    State vector: the front end's first state (``theta_prev``), ``omega_prev``, ``e_int``,
+    the observer's states (``z_hat`` or ``z_hat_1..``), ``u1, u2, u3, um_prev, f_prev``, then
+    the front end's other states (``xhat_0..`` with the Kalman filter).
 
     Logged signals per sample: ``S`` [N·m·s], ``K`` [V], ``F_hat`` [V], ``u_eq`` [V],
     ``e`` [m] (slide error), ``omega_hat`` [rad/s], ``u_m`` [V].
@@ -194,13 +243,16 @@ class SlidingModeController(DiscreteController):
             raise TypeError(f"params must be SMCParams, got {type(params).__name__}")
         self.params = params
         self.T = params.T
-        nk = 0 if params.kalman is None else params.kalman.A.shape[0]
-        fm = params.friction
-        nz = 1 if fm is None else fm.nz
-        self._nz = nz
-        znames = ("z_hat",) if nz == 1 else tuple(f"z_hat_{i + 1}" for i in range(nz))
+        #: Position/velocity estimation.
+        self.front_end: MotionFrontEnd = motion_front_end(params)
+        #: Friction estimation F̂.
+        self.friction_observer = FrictionObserver(params.friction, params.T)
+        fe, fo = self.front_end, self.friction_observer
+        self._i_z = 1 + len(_LAW_STATES)
+        self._i_hist = self._i_z + fo.nz
+        self._i_tail = self._i_hist + len(_HISTORY)
         self.state_names = (
-            _STATES[:3] + znames + _STATES[3:] + tuple(f"xhat_{i}" for i in range(nk))
+            fe.state_names[:1] + _LAW_STATES + fo.state_names + _HISTORY + fe.state_names[1:]
         )
         if name is None:
             if params.gain == "fixed":
@@ -209,88 +261,93 @@ class SlidingModeController(DiscreteController):
                 name = "vgsmc" if params.pairing == "causal" else "vgsmc_literal"
         self.name = name
 
-    def initial_state(self, y0: float = 0.0) -> FloatArray:
-        """At rest: θ_prev = y0 / l_p, all else zero."""
+    # ---- layout ---------------------------------------------------------------------------
+    def _place(self, x_fe: FloatArray, z: FloatArray) -> FloatArray:
         x = np.zeros(self.nc)
-        x[0] = y0 / self.params.lead
-        kf = self.params.kalman
-        if kf is not None:
-            # rest at y0: every position state at the same place (θ = y0/l_p, x1 = x2 = y0)
-            xh = np.zeros(kf.A.shape[0])
-            xh[0] = y0 / self.params.lead
-            for i, name in enumerate(kf.states):
-                if name in ("x1", "x2"):
-                    xh[i] = y0
-            x[len(_STATES) + self._nz:] = xh
+        x[0] = x_fe[0]
+        x[self._i_z : self._i_hist] = z
+        x[self._i_tail :] = x_fe[1:]
         return x
+
+    def initial_state(self, y0: float = 0.0) -> FloatArray:
+        """At rest: the front end's rest state at ``y0`` (θ_prev = y0 / l_p), the observer's
+        rest state, all else zero."""
+        return self._place(self.front_end.initial_state(y0),
+                           self.friction_observer.initial_state())
 
     def linearization_state(self, velocity: float) -> FloatArray:
         """Rest with the velocity estimate at ``velocity`` [rad/s]: θ̂̇ of the Kalman filter,
         or θ_prev one sample behind so that the first difference gives ``velocity``."""
-        x0 = self.initial_state(0.0)
-        if self.params.kalman is not None:
-            x0[len(_STATES) + self._nz + 1] = velocity  # the Kalman model's 2nd state is ω
+        return self._place(self.front_end.linearization_state(velocity),
+                           self.friction_observer.initial_state())
+
+    # ---- the law ------------------------------------------------------------------------
+    def switching_gain_expr(self, acc: Any, f_hat: Any, history: Sequence[Any],
+                            like: Any) -> tuple[Any, Any]:
+        """The switching gain K [N·m] and the model torque u_m [N·m] at sample k.
+
+        Parameters
+        ----------
+        acc : casadi.SX
+            Acceleration estimate (θ̂̇[k] − θ̂̇[k−1]) / T [rad/s²].
+        f_hat : casadi.SX
+            F̂[k] [N·m].
+        history : sequence of casadi.SX
+            ``(u1, u2, u3, um_prev, f_prev)`` (see :attr:`state_names`).
+        like : casadi.SX
+            An expression of the step's inputs (makes a constant K an expression).
+        """
+        p = self.params
+        u1, u2, u3, um_p, f_p = history
+        if p.gain == "fixed":
+            K = p.K * p.k_u + 0.0 * like
+            u_m = p.j_hat * acc + f_hat
+        elif p.pairing == "literal":
+            K = ca.fabs(u1 - um_p) + p.eta * p.k_u
+            u_m = p.j_hat * acc + f_hat
         else:
-            x0[0] = -velocity * self.T  # (θ − θ_prev)/T = velocity
-        return x0
+            u_bar, f_bar = self.front_end.paired_input_expr((u1, u2, u3), p.delay, f_hat, f_p)
+            u_m = p.j_hat * acc + f_bar
+            K = ca.fabs(u_bar - u_m) + p.eta * p.k_u
+        if p.K_max is not None and p.gain == "variable":
+            K = ca.fmin(K, p.K_max * p.k_u)
+        return K, u_m
+
+    def switch_expr(self, S: Any) -> Any:
+        """sgn(S), or sat(S / (Ĵ φ)) with a boundary layer φ > 0."""
+        p = self.params
+        if p.phi > 0:
+            return ca.fmax(-1.0, ca.fmin(1.0, S / (p.j_hat * p.phi)))
+        return ca.sign(S)
 
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
         p = self.params
         T = p.T
-        nz = self._nz
-        th_p, w_p, e_int = xc[0], xc[1], xc[2]
-        z_hat = xc[3 : 3 + nz]
-        u1, u2, u3, um_p, f_p = (xc[3 + nz + i] for i in range(5))
-        n0 = len(_STATES)
-        kf = p.kalman
+        fe = self.front_end
+        x_fe = ca.vertcat(xc[0], xc[self._i_tail : self.nc])
+        w_p, e_int = xc[1], xc[2]
+        z_hat = xc[self._i_z : self._i_hist]
+        history = [xc[self._i_hist + i] for i in range(len(_HISTORY))]
+        u1, u2 = history[0], history[1]
         th_d, w_d, a_d = ref[0] / p.lead, ref[1] / p.lead, ref[2] / p.lead
-        if kf is None:
-            th = y / p.lead
-            w = (th - th_p) / T
-        else:
-            x_pred = xc[n0 + self._nz : self.nc]
-            x_hat = kf.correct_expr(x_pred, y)
-            th = x_hat[0]
-            w = x_hat[1]
+        est = fe.estimate_expr(x_fe, y)
+        th, w = est.position, est.velocity
         acc = (w - w_p) / T
         e = th_d - th
         e_dot = w_d - w
         e_int_n = e_int + T * e
         S = sliding_surface(e, e_dot, e_int_n, p.lam, p.j_hat)
-        if p.friction is not None:
-            z_n, f_hat = p.friction.observer_update(z_hat, w, T)
-        else:
-            z_n, f_hat = z_hat, 0.0 * th
+        z_n, f_hat = self.friction_observer.step_expr(z_hat, w)
         u_eq = p.j_hat * a_d + f_hat + p.j_hat * (2 * p.lam * e_dot + p.lam**2 * e)
-        if p.gain == "fixed":
-            K = p.K * p.k_u + 0.0 * th
-            u_m = p.j_hat * acc + f_hat
-        elif p.pairing == "literal":
-            K = ca.fabs(u1 - um_p) + p.eta * p.k_u
-            u_m = p.j_hat * acc + f_hat
-        elif kf is None:
-            applied = [u1, u2, u3]
-            u_bar = 0.5 * (applied[p.delay] + applied[p.delay + 1])
-            u_m = p.j_hat * acc + 0.5 * (f_hat + f_p)
-            K = ca.fabs(u_bar - u_m) + p.eta * p.k_u
-        else:
-            # θ̂̇[k] − θ̂̇[k−1] was predicted with the torque applied over [k−1, k)
-            u_bar = [u1, u2][p.delay]
-            u_m = p.j_hat * acc + f_p
-            K = ca.fabs(u_bar - u_m) + p.eta * p.k_u
-        if p.K_max is not None and p.gain == "variable":
-            K = ca.fmin(K, p.K_max * p.k_u)
-        if p.phi > 0:
-            sw = ca.fmax(-1.0, ca.fmin(1.0, S / (p.j_hat * p.phi)))
-        else:
-            sw = ca.sign(S)
-        u = u_eq + K * sw
+        K, u_m = self.switching_gain_expr(acc, f_hat, history, th)
+        u = u_eq + K * self.switch_expr(S)
         v = ca.fmax(-p.u_max, ca.fmin(p.u_max, u / p.k_u))
         u_sat = v * p.k_u
-        xn = ca.vertcat(th, w, e_int_n, z_n, u_sat, u1, u2, u_m, f_hat)
-        if kf is not None:
-            u_next = u_sat if p.delay == 0 else u1  # torque applied over [k, k+1)
-            xn = ca.vertcat(xn, kf.predict_expr(x_hat, u_next - f_hat))
+        u_next = u_sat if p.delay == 0 else u1  # torque applied over [k, k+1)
+        x_fe_n = fe.advance_expr(est, u_next - f_hat)
+        xn = ca.vertcat(x_fe_n[0], w, e_int_n, z_n, u_sat, u1, u2, u_m, f_hat)
+        if fe.nx > 1:
+            xn = ca.vertcat(xn, x_fe_n[1:])
         log = [S, K / p.k_u, f_hat / p.k_u, u_eq / p.k_u, e * p.lead, w, u_m / p.k_u]
         return xn, v, log
 
@@ -311,3 +368,76 @@ class SlidingModeController(DiscreteController):
             "friction_feedforward": p.friction.to_dict() if p.friction else None,
             "state_estimator": "kalman" if p.kalman is not None else "first-difference",
         }
+
+
+# ------------------------------------------------------------------------------------------
+# registry entries (smcdesign.controllers.registry)
+# ------------------------------------------------------------------------------------------
+def _smc_builder(
+    gain: GainMode,
+) -> Callable[[dict[str, Any], ControllerContext], SlidingModeController]:
+    def build(opts: dict[str, Any], ctx: ControllerContext) -> SlidingModeController:
+        plant = ctx.nominal_plant
+        use_kalman = ctx.kalman if opts["kalman"] is None else opts["kalman"]
+        dn = opts["disturbance_noise"]
+        dn = ctx.kalman_disturbance_noise if dn is None else real(
+            "disturbance_noise", dn, "input units per sample", minimum=0.0)
+        kf = None
+        if use_kalman:
+            kf = design_kalman(plant, ctx.T,
+                               process_noise_torque=ctx.kalman_process_noise,
+                               measurement_noise=ctx.kalman_measurement_noise,
+                               disturbance_noise=dn if dn > 0 else None)
+        params = SMCParams(
+            lam=ctx.lam if opts["lam"] is None else opts["lam"],
+            j_hat=plant.rigid_inertia,
+            k_u=plant.actuator_gain,
+            lead=plant.transmission,
+            gain=gain,
+            K=opts.get("K", 0.0),
+            eta=ctx.eta if opts["eta"] is None else opts["eta"],
+            pairing=opts.get("pairing", "causal"),
+            phi=ctx.phi if opts["phi"] is None else opts["phi"],
+            K_max=opts.get("K_max"),
+            friction=plant.friction,
+            delay=ctx.delay,
+            u_max=ctx.dac_limit,
+            T=ctx.T,
+            kalman=kf,
+        )
+        return SlidingModeController(params, name=opts["name"])
+
+    return build
+
+
+_COMMON_OPTIONS = (
+    Option("lam", "number", None, "1/s", "surface weight λ (None: the context's)"),
+    Option("eta", "number", None, "V", "reaching margin η (None: the context's)"),
+    Option("phi", "number", None, "drive units/s",
+           "boundary layer φ, 0 = sign (None: the context's)"),
+    Option("kalman", "bool", None, "",
+           "θ, θ̇ from a Kalman filter, else first difference (None: the context's)"),
+    Option("disturbance_noise", "number", None, "input units per sample",
+           "Kalman disturbance state, 0 = none (None: the context's)"),
+    Option("name", "text", None, "", "controller name (None: the kind's)"),
+)
+
+#: Variable-gain SMC (eqs. 12–16), causal pairing by default.
+VGSMC_KIND = ControllerKind(
+    summary="variable-gain sliding mode controller (eqs. 12-16)",
+    options=(
+        Option("pairing", "choice", "causal", "", "sample pairing of the variable gain",
+               choices=("causal", "literal"), nullable=False),
+        Option("K_max", "number", None, "V", "clamp of the variable gain (None: unbounded)"),
+    ) + _COMMON_OPTIONS,
+    builder=_smc_builder("variable"),
+)
+
+#: Fixed-gain SMC (eq. 8).
+SMC_KIND = ControllerKind(
+    summary="fixed-gain sliding mode controller (eq. 8)",
+    options=(
+        Option("K", "number", 0.0, "V", "switching gain", nullable=False),
+    ) + _COMMON_OPTIONS,
+    builder=_smc_builder("fixed"),
+)

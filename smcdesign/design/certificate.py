@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -27,9 +26,8 @@ from numpy.typing import NDArray
 from smcdesign.analysis.loops import DiscreteLoop, discrete_loop
 from smcdesign.controllers.smc import SMCParams
 from smcdesign.design.bounds import _range
-from smcdesign.design.rules import with_inertia
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.friction import as_friction_model
+from smcdesign.plants import PlantModel, two_mass_model
 
 __all__ = [
     "RobustCertificate",
@@ -195,8 +193,8 @@ def _sdp_step(As: list[FloatArray], kappa: float, solver: str | None
 
 
 def robust_certificate(
-    mech: BallScrewParams,
-    friction: LuGreParams,
+    plant: Any,
+    friction: Any,
     params: SMCParams,
     *,
     inertia: tuple[float, float],
@@ -223,9 +221,13 @@ def robust_certificate(
 
     Parameters
     ----------
-    mech, friction : BallScrewParams, LuGreParams
-        The true-plant model whose inertia (lumped in J_rot, :func:`with_inertia`) and σ0
-        vary; the other parameters stay.
+    plant : PlantModel or BallScrewParams
+        The true plant whose rigid inertia (changed where its family says,
+        :meth:`PlantModel.with_rigid_inertia`; for the ball screw J_rot) and friction
+        stiffness vary; the other parameters stay. ``BallScrewParams`` means the two-mass
+        ball screw with those parameters.
+    friction : FrictionModel, parameters of one, or None
+        The friction model whose small-motion stiffness varies (``None``: the plant's).
     params : SMCParams
         Controller design (φ > 0), frozen at gain ``K`` [V].
     inertia : (float, float)
@@ -253,8 +255,11 @@ def robust_certificate(
     As: list[FloatArray] = []
     labels: list[str] = []
 
+    base_plant = plant if isinstance(plant, PlantModel) else two_mass_model(plant, friction)
+    fm = base_plant.friction if friction is None else as_friction_model(friction)
+
     def build(J: float, s0: float) -> DiscreteLoop:
-        pl = two_mass_model(with_inertia(mech, J), dataclasses.replace(friction, sigma0=s0))
+        pl = base_plant.with_rigid_inertia(J).with_friction(fm.with_stiffness(s0))
         return discrete_loop(pl, params, K=K, delay=delay, with_margins=False)
 
     for J in js:

@@ -90,27 +90,31 @@ def design_point(
     ``references`` (default: the study's analysis reference) for ``t_final`` seconds.
     """
     payload_kg = _finite("payload_kg", payload_kg, "kg", nonneg=True)
-    mech = dataclasses.replace(study.mech, m2=study.mech.m2 + payload_kg)
     refs = tuple(references) if references is not None else (study.analysis.reference,)
     tf = study.analysis.t_final if t_final is None else t_final
-    p_true = two_mass_model(mech, study.friction_true)
-    p_nom = two_mass_model(mech, study.friction_nominal)
+    if study.plant_true is not None:
+        p_true = study.plant_true.with_payload(payload_kg)
+        p_nom = study.plant_nominal.with_payload(payload_kg)
+    else:  # a StudyConfig built by hand around a ball screw
+        mech0 = dataclasses.replace(study.mech, m2=study.mech.m2 + payload_kg)
+        p_true = two_mass_model(mech0, study.friction_true)
+        p_nom = two_mass_model(mech0, study.friction_nominal)
+    mech = p_nom.mech
     ctl, rules = study.controller, study.design
     kf = design_kalman(p_nom, study.T, process_noise_torque=ctl.kalman_process_noise,
                        measurement_noise=ctl.kalman_measurement_noise,
                        disturbance_noise=ctl.kalman_disturbance_noise) if ctl.kalman else None
-    j_hat = mech.inertia
+    j_hat, lead, k_u = p_nom.rigid_inertia, p_nom.transmission, p_nom.actuator_gain
     lam = choose_lambda(p_nom, study.T, k_flex=rules.k_flex, lambda_T_max=rules.lambda_T_max,
                         override=rules.lam)
-    eta = choose_eta(refs, j_hat=j_hat, lam=lam.lam, lead=mech.lead, k_u=mech.k_u,
+    eta = choose_eta(refs, j_hat=j_hat, lam=lam.lam, lead=lead, k_u=k_u,
                      reach_time=rules.reach_time, eta_min=rules.eta_min)
-    bound = switching_gain_bound(j_hat, study.friction_nominal, study.uncertainty, refs,
-                                 lead=mech.lead, k_u=mech.k_u, eta=eta.eta, t_final=tf,
-                                 T=study.T)
+    bound = switching_gain_bound(j_hat, p_nom.friction, study.uncertainty, refs,
+                                 lead=lead, k_u=k_u, eta=eta.eta, t_final=tf, T=study.T)
     base = SMCParams(
-        lam=lam.lam, j_hat=j_hat, k_u=mech.k_u, lead=mech.lead,
+        lam=lam.lam, j_hat=j_hat, k_u=k_u, lead=lead,
         gain=ctl.gain, K=bound.K, eta=eta.eta, pairing=ctl.pairing, phi=rules.phi_candidates[0],
-        K_max=ctl.K_max, friction=study.friction_nominal, delay=study.instruments.delay,
+        K_max=ctl.K_max, friction=p_nom.friction, delay=study.instruments.delay,
         u_max=ctl.u_max, T=study.T, kalman=kf,
     )
     phi = choose_phi(p_nom, base, K_high=bound.K, K_low=eta.eta,

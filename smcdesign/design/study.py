@@ -1,6 +1,6 @@
 """Study configuration: parsing and validation of the study TOML file.
 
-The study configuration (:func:`load_study`, bundled default ``smcdesign/data/study.toml``)
+The study configuration (:func:`load_study`, bundled default ``smcdesign/data/default.toml``)
 collects the plant, true and nominal friction, instruments, design rules (documented in
 :mod:`smcdesign.design.rules`), uncertainty box and the gain-table grid;
 :func:`smcdesign.design.point.design_point` applies the rules at one operating condition
@@ -28,6 +28,7 @@ from smcdesign.sim.closedloop import Instruments
 from smcdesign.sim.references import Reference, Sine
 
 __all__ = [
+    "study_from_config",
     "DesignRules",
     "ControllerConfig",
     "AnalysisConfig",
@@ -38,8 +39,8 @@ __all__ = [
     "parameter_hash",
 ]
 
-#: Path of the bundled default study configuration.
-DEFAULT_STUDY = Path(__file__).parent.parent / "data" / "study.toml"
+#: Path of the bundled default configuration (the one schema; the paper's rig).
+DEFAULT_STUDY = Path(__file__).parent.parent / "data" / "default.toml"
 
 
 @dataclass(frozen=True)
@@ -110,9 +111,15 @@ class StudyConfig:
     uncertainty: UncertaintySet
     analysis: AnalysisConfig
     grid: GridConfig
+    plant_true: Any = None
+    plant_nominal: Any = None
+    hash: str | None = None
 
     def parameter_hash(self) -> str:
-        """sha256 of the plant and friction parameters (see :func:`parameter_hash`)."""
+        """sha256 of the rig and nominal tables of the configuration (see
+        :meth:`smcdesign.config.Config.parameter_hash`)."""
+        if self.hash is not None:
+            return self.hash
         return parameter_hash(self.mech, self.friction_true, self.friction_nominal)
 
     def to_dict(self) -> dict[str, Any]:
@@ -220,88 +227,47 @@ def _obj(src: str, name: str, data: Any, factory: Any) -> Any:
 
 
 def load_study(path: str | Path | None = None) -> StudyConfig:
-    """Parse a study TOML file (default: the bundled ``smcdesign/data/study.toml``).
+    """The design study of a configuration file (default: the bundled one).
+
+    Reads the one schema (:mod:`smcdesign.config`; a former ``study.toml`` or
+    ``testbed.toml`` is translated): the rig's plant is the "true" plant of the gain table's
+    simulations, ``[nominal]`` the plant the design uses, ``[controller]`` the controller
+    structure (``vgsmc`` or ``smc``), and ``[design]``, ``[uncertainty]``, ``[analysis]``,
+    ``[grid]`` as documented in this module.
 
     Raises
     ------
     ConfigError
         For unreadable TOML, unknown tables or keys, and invalid values; the message names
         the file, the table and the key.
-    FileNotFoundError
-        If ``path`` does not exist.
     """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    p = DEFAULT_STUDY if path is None else Path(path)
-    src = str(p)
-    text = p.read_text(encoding="utf-8")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{src}: invalid TOML: {exc}") from None
-    known = {"study", "plant", "friction", "instruments", "controller", "design",
-             "uncertainty", "analysis", "grid"}
-    extra = sorted(set(raw) - known)
-    if extra:
-        raise ConfigError(f"{src}: unknown table(s): {', '.join(extra)}")
+    from smcdesign.config import load_config
 
-    st = _Table(src, "study", raw.get("study", {}))
-    name = str(st.get("name", p.stem))
-    T = st.number("sample_time", 2e-4, "s", positive=True)
-    st.finish()
+    return study_from_config(load_config(path))
 
-    mech = _obj(src, "plant", raw.get("plant", {}), BallScrewParams.from_dict)
-    fr = raw.get("friction")
-    if not isinstance(fr, Mapping):
-        raise ConfigError(f"{src}: [friction] missing: needs [friction.true] and "
-                          "[friction.nominal]")
-    extra = sorted(set(fr) - {"true", "nominal"})
-    if extra:
-        raise ConfigError(f"{src}: [friction] unknown key(s): {', '.join(extra)}")
-    for sub in ("true", "nominal"):
-        if sub not in fr:
-            raise ConfigError(f"{src}: [friction.{sub}] missing")
-    f_true = _obj(src, "friction.true", fr["true"], LuGreParams.from_dict)
-    f_nom = _obj(src, "friction.nominal", fr["nominal"], LuGreParams.from_dict)
 
-    it = _Table(src, "instruments", raw.get("instruments", {}))
-    delay = it.get("delay", 1)
-    seed = it.get("seed", 0)
-    if delay not in (0, 1) or isinstance(delay, bool):
-        raise ConfigError(f"{it.where('delay')}: must be 0 or 1 samples, got {delay!r}")
-    if not isinstance(seed, int) or isinstance(seed, bool):
-        raise ConfigError(f"{it.where('seed')}: must be an integer, got {seed!r}")
-    instruments = Instruments(
-        quantization=it.number("quantization", 0.0, "m", nonneg=True),
-        noise_std=it.number("noise_std", 0.0, "m", nonneg=True),
-        delay=int(delay),
-        u_max=it.number("u_max", mech.u_max, "V", positive=True),
-        seed=seed,
-    )
-    it.finish()
-
-    ct = _Table(src, "controller", raw.get("controller", {}))
-    kmax = ct.get("K_max", None)
+def study_from_config(config: Any) -> StudyConfig:
+    """The :class:`StudyConfig` of a :class:`~smcdesign.config.Config`."""
+    src = config.source
+    T = config.sample_time
+    instruments = config.instruments
+    c = config.controller
+    if c["kind"] not in ("vgsmc", "smc"):
+        raise ConfigError(f"{src}: [controller] kind: analyze, gains and codegen design a "
+                          f"sliding mode controller ('vgsmc' or 'smc'), got {c['kind']!r}")
+    dn = c.get("kalman_disturbance_noise", 0.0)
     controller = ControllerConfig(
-        gain=cast(Literal["fixed", "variable"],
-                  ct.choice("gain", "variable", ("variable", "fixed"))),
-        pairing=cast(Literal["causal", "literal"],
-                     ct.choice("pairing", "causal", ("causal", "literal"))),
-        kalman=ct.boolean("kalman", True),
-        kalman_process_noise=ct.number("kalman_process_noise", 1e-3, "N·m", positive=True),
-        kalman_measurement_noise=ct.number("kalman_measurement_noise", 1e-9, "m",
-                                           positive=True),
-        kalman_disturbance_noise=(
-            None if ct.get("kalman_disturbance_noise", 0.0) in (None, 0, 0.0)
-            else ct.number("kalman_disturbance_noise", 0.0, "N·m", positive=True)),
-        u_max=ct.number("u_max", instruments.u_max, "V", positive=True),
-        K_max=None if kmax is None else ct.number("K_max", None, "V", positive=True),
+        gain="variable" if c["kind"] == "vgsmc" else "fixed",
+        pairing=cast(Literal["causal", "literal"], c.get("pairing", "causal")),
+        kalman=bool(c.get("kalman", True)),
+        kalman_process_noise=float(c.get("kalman_process_noise", 1e-3)),
+        kalman_measurement_noise=float(c.get("kalman_measurement_noise", 1e-9)),
+        kalman_disturbance_noise=None if dn in (None, 0, 0.0) else float(dn),
+        u_max=instruments.u_max,
+        K_max=c.get("K_max"),
     )
-    ct.finish()
 
-    dt = _Table(src, "design", raw.get("design", {}))
+    dt = config.table("design")
     lam_raw = dt.get("lambda", "auto")
     if lam_raw == "auto":
         lam_over = None
@@ -320,7 +286,7 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
     )
     dt.finish()
 
-    ut = _Table(src, "uncertainty", raw.get("uncertainty", {}))
+    ut = config.table("uncertainty")
     ranges: dict[str, tuple[float, float]] = {}
     for k in ut.data:
         if k == "inertia_factor":
@@ -328,7 +294,7 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
         if k not in _FRICTION_FIELDS:
             continue  # reported by finish()
         try:
-            ranges[k] = _range(k, ut.get(k), "torque units")
+            ranges[k] = _range(k, ut.get(k), "friction units")
         except ValueError as exc:
             raise ConfigError(f"{ut.where(k)}: {exc}") from None
     try:
@@ -341,7 +307,7 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
         raise ConfigError(f"{ut.where('inertia_factor')}: {exc}") from None
     ut.finish()
 
-    at = _Table(src, "analysis", raw.get("analysis", {}))
+    at = config.table("analysis")
     a0 = AnalysisConfig()
     ref_raw = at.get("reference", None)
     if ref_raw is None:
@@ -353,21 +319,17 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
             ref = reference_from_dict(ref_raw)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{at.where('reference')}: {exc}") from None
-    cg = at.get("certificate_grid", a0.certificate_grid)
-    if not isinstance(cg, int) or isinstance(cg, bool) or cg < 2:
-        raise ConfigError(f"{at.where('certificate_grid')}: must be an integer >= 2, "
-                          f"got {cg!r}")
     analysis = AnalysisConfig(
         payload_kg=at.number("payload_kg", a0.payload_kg, "kg", nonneg=True),
         reference=ref,
         t_final=at.number("t_final", a0.t_final, "s", positive=True),
         lambda_grid=at.numbers("lambda_grid", a0.lambda_grid, "1/s", positive=True),
         phi_grid=at.numbers("phi_grid", a0.phi_grid, "rad/s", positive=True),
-        certificate_grid=cg,
+        certificate_grid=at.integer("certificate_grid", a0.certificate_grid, minimum=2),
     )
     at.finish()
 
-    gt = _Table(src, "grid", raw.get("grid", {}))
+    gt = config.table("grid")
     g0 = GridConfig()
     grid = GridConfig(
         payload_kg=gt.numbers("payload_kg", g0.payload_kg, "kg", nonneg=True),
@@ -386,7 +348,10 @@ def load_study(path: str | Path | None = None) -> StudyConfig:
         if any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
             raise ConfigError(f"{gt.where(key)}: must be strictly increasing, got {list(vals)}")
     return StudyConfig(
-        name=name, source=src, mech=mech, friction_true=f_true, friction_nominal=f_nom,
+        name=config.name, source=src, mech=config.nominal_plant.mech,
+        friction_true=config.plant.friction.params,
+        friction_nominal=config.nominal_plant.friction.params,
         instruments=instruments, T=T, controller=controller, design=rules, uncertainty=unc,
-        analysis=analysis, grid=grid,
+        analysis=analysis, grid=grid, plant_true=config.plant,
+        plant_nominal=config.nominal_plant, hash=config.parameter_hash(),
     )

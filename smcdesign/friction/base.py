@@ -418,6 +418,13 @@ class FrictionModel(ABC):
         _, f_hat = self.rhs(z_next, v)
         return z_next, f_hat
 
+    def with_stiffness(self, stiffness: float) -> FrictionModel:
+        """The same model with small-motion stiffness :meth:`stiffness` = ``stiffness``
+        [N/m] (robustness boxes over the presliding stiffness). Models override this."""
+        from smcdesign.errors import ModelError
+
+        raise ModelError(f"{type(self).__name__} cannot change its stiffness")
+
     def to_dict(self) -> dict[str, Any]:
         """``{"model": kind, **params}`` (the config's ``[rig.friction]`` table)."""
         return {"model": self.kind, **self.params.to_dict()}

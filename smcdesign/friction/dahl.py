@@ -1,7 +1,7 @@
 """Dahl friction with shape exponent α: parameters and the :class:`FrictionModel` implementation.
 
 Dahl (1968) models friction as a function of the *path* only (rate-independent). In the
-sign-safe form of Olsson et al. (1998), eq. (5)::
+sign-safe form (see Olsson et al. 1998)::
 
     dF/dx = sigma0 |1 - F/Fc sgn(v)|**alpha sgn(1 - F/Fc sgn(v))
 
@@ -12,8 +12,10 @@ With the state z [m] and F = sigma0 z (no viscous term) this is the ODE in time:
 u is the distance to the steady state in units of Fc (u = 0 at F = Fc sgn(v); u in [0, 2]
 while |F| <= Fc, a set the dynamics leave invariant). For α = 1 this is
 dz/dt = v − σ0 |v| z / Fc (LuGre with g(v) = Fc, σ1 = σ2 = 0). The steady-state map is
-F_ss(v) = Fc sgn(v). Larger α gives a blunter stress-strain curve (algebraic approach to Fc);
-α < 1 reaches Fc after a finite displacement, Fc/((1 − α) σ0) from F = 0.
+F_ss(v) = Fc sgn(v). Every α has the slope σ0 at F = 0; a larger α makes it fall off faster
+with F, and for α > 1 the approach to Fc is algebraic (Fc − F ∝ ξ^(−1/(α−1)) after a
+displacement ξ) rather than exponential. α < 1 reaches Fc after a finite displacement,
+Fc/((1 − α) σ0) from F = 0.
 
 Closed forms used by the tests and by :meth:`Dahl.observer_update`: along monotone motion of
 sign s from a turning point with u = u_r, with ξ = |x − x_r| and ξ̃ = σ0 ξ / Fc,
@@ -266,6 +268,11 @@ class Dahl(FrictionModel):
     def stiffness(self) -> float:
         """σ0 [N/m]: dF/dx = σ0 φ(u) at rest and unloaded (F = 0, u = 1, φ(1) = 1), any α."""
         return float(self.params.sigma0)
+
+    def with_stiffness(self, stiffness: float) -> Dahl:
+        """Dahl with σ0 = ``stiffness`` [N/m]."""
+        return Dahl(dataclasses.replace(self.params, sigma0=float(stiffness)),
+                    rtol=self.rtol, atol=self.atol)
 
     def damping(self) -> float:
         """0 [N·s/m]: the Dahl model has no rate-dependent term."""

@@ -2,10 +2,10 @@
 
 The GMS model of Al-Bender, Lampaert and Swevers (2005) is N elementary elements in parallel,
 each a spring k_i whose force is limited by the fraction α_i of the Stribeck curve s(v). In the
-original, element i *sticks* (dz_i/dt = v) or *slips*
-(dz_i/dt = sgn(v) C (1 − k_i z_i/(α_i s(v)))), with a switch between the two; that switch is
-not smooth and cannot be integrated by CVODES directly. The variant implemented here is the
-smooth one commonly used for simulation, each element a LuGre/Dahl-like state::
+original, element i with force F_i = k_i z_i *sticks* (dz_i/dt = v) or *slips*
+(dF_i/dt = sgn(v) C (α_i − F_i/s(v)), C the attraction rate), with a switch between the two;
+that switch is not smooth and cannot be integrated by CVODES directly. The variant
+implemented here is smooth, each element a LuGre/Dahl-like state::
 
     dz_i/dt = v − |v| k_i z_i / (α_i s(v))                       i = 1..N
     F       = sum_i (k_i z_i + sigma1_i dz_i/dt) + sigma2 v
@@ -13,20 +13,24 @@ smooth one commonly used for simulation, each element a LuGre/Dahl-like state::
 
 It has the same steady-state map as GMS and LuGre, F_ss(v) = sgn(v) s(v) + σ2 v (element i
 settles at z_i = sgn(v) α_i s(v)/k_i), a rest stiffness Σk_i and a presliding virgin curve
-that is a sum of N exponentials with break-away deflections Δ_i = α_i s/k_i, so N elements
-spread over several decades of Δ_i reproduce the gradual, non-linear presliding curve of GMS
-far better than one LuGre state.
+that is a sum of N exponentials with break-away deflections Δ_i = α_i s/k_i (one LuGre state
+gives a single exponential), so elements spread over several decades of Δ_i can shape the
+gradual presliding curve.
 
 Memory, stated plainly: each smooth element is a Dahl (α = 1) element, whose slope
 dz_i/dx = 1 − sgn(v) z_i/Δ_i depends on the deflection from the very start of a reversal
 (it never sticks). The sum therefore does *not* have the exact wiping-out/return-point memory
-of the switching GMS (whose elements are play operators, a Prandtl-Ishlinskii model). Inner
-presliding loops close only approximately: with 10 elements spread over 1-100 µm, a loop of a
-third of the reversal amplitude misses the earlier force at the return point by 10-20 % of its
-own force amplitude, several times less than a single LuGre state of the same stiffness
-inside its presliding range (30-40 %); the miss is set by the element shape and does not
-shrink as N grows (it plateaus at ~15 % for N = 10...100), see ``tests/test_friction_gms.py``.
-For GMS formulations that keep the stick phase while being smooth see Boegli et al. (2014).
+of the switching GMS (whose elements are play operators, a Prandtl-Ishlinskii model, for any
+N). Inner presliding loops close only approximately and the miss is set by the element shape,
+not by N. Example (equal weights, Δ_i spread geometrically over 1-100 µm, Fs = Fc = 1 N; a
+reversal from gross sliding, back D = 10 µm, an inner loop of d = 3 µm): the force on return
+to the loop's start misses the first visit by 14 % of the loop's force amplitude for N = 10
+and 16 % for N = 30 or 100, against 38 % for one LuGre state of the same total stiffness.
+The advantage is not uniform: for d = 0.1 D (D = 5-20 µm) GMS misses by 35-52 % and LuGre
+by 48-69 %, and once the reversal lies more than ~10 LuGre presliding ranges Fs/σ0 back, the
+saturated LuGre state closes small loops better than the GMS sum (see
+``tests/test_friction_gms.py``).
+For a smoothed GMS formulation aimed at gradient-based estimation see Boegli et al. (2014).
 
 Units are generic: z_i in m (rad for a screw), v in m/s (rad/s), F in N (N·m).
 
@@ -265,6 +269,15 @@ class GMS(FrictionModel):
     def stiffness(self) -> float:
         """Σ k_i [N/m]: ∂F/∂x at rest (every element follows x, dz_i/dt = v)."""
         return float(math.fsum(self.params.k))
+
+    def with_stiffness(self, stiffness: float) -> GMS:
+        """GMS with every k_i scaled so that Σ k_i = ``stiffness`` [N/m] (the elements'
+        breakaway distances α_i s(v)/k_i scale inversely)."""
+        import dataclasses
+
+        f = float(stiffness) / self.stiffness()
+        return GMS(dataclasses.replace(self.params, k=tuple(k * f for k in self.params.k)),
+                   rtol=self.rtol, atol=self.atol)
 
     def damping(self) -> float:
         """Σ σ1_i + σ2 [N·s/m]: ∂F/∂v at rest."""

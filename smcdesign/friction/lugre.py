@@ -361,6 +361,11 @@ class LuGre(FrictionModel):
         """σ1 + σ2 [N·s/m]: ∂F/∂v at rest."""
         return float(self.params.sigma1 + self.params.sigma2)
 
+    def with_stiffness(self, stiffness: float) -> LuGre:
+        """LuGre with σ0 = ``stiffness`` [N/m]."""
+        return LuGre(dataclasses.replace(self.params, sigma0=float(stiffness)),
+                     rtol=self.rtol, atol=self.atol)
+
     def sliding_rate(self, v: ArrayLike) -> FloatArray:
         """σ0 |v| / g(v) [1/s]: the rate of the bristle lag while sliding (0 at v = 0)."""
         vv = np.asarray(v, dtype=float)

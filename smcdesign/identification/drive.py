@@ -405,7 +405,7 @@ def _status(names: list[str], Xs: FloatArray, rank: int, coef: FloatArray,
     ``p − rank`` smallest singular values).
     """
     p = len(names)
-    if False:
+    if rank < p:
         _u, _s, vt = np.linalg.svd(Xs, full_matrices=False)
         null = np.abs(vt[rank:])
         which = [nm for j, nm in enumerate(names) if np.any(null[:, j] > 0.1)]

@@ -868,8 +868,9 @@ class StaticFrictionFit(Estimator):
             for (m, _sf), rs in zip(sides, core.robust_scales, strict=True):
                 u = np.abs(resid[m]) / (rs * self.huber_threshold)
                 weights[m] = np.where(u <= 1.0, 1.0, 1.0 / np.maximum(u, 1e-300))
-        cov: FloatArray | None = covariance_from_jacobian(J, resid, weights)
-        stderr = stderr_from_covariance(cov, names)
+        jac_cov = covariance_from_jacobian(J, resid, weights)
+        stderr = stderr_from_covariance(jac_cov, names)
+        cov: FloatArray | None = jac_cov
         if not all(math.isfinite(s) for s in stderr.values()):
             warn("static fit: some parameters are not identifiable from these data "
                  "(singular Jacobian); their standard errors are reported as infinite")

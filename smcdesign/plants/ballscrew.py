@@ -123,13 +123,10 @@ class BallScrewParams:
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown ball-screw parameter field(s): {', '.join(unknown)}")
-        kwargs: dict[str, float] = {}
         for k, v in data.items():
-            try:
-                kwargs[k] = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"{k} must be a number, got {v!r}") from None
-        return cls(**kwargs)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{k} must be a number, got {v!r}")
+        return cls(**{k: float(v) for k, v in data.items()})
 
 
 # unit helpers -------------------------------------------------------------------------
@@ -162,6 +159,23 @@ def _friction_for(friction: Any) -> Any:
     return friction
 
 
+def _payload(m: BallScrewParams, kg: float) -> BallScrewParams:
+    """A payload rides on the slide (M2)."""
+    return dataclasses.replace(m, m2=m.m2 + kg)
+
+
+def _set_inertia(m: BallScrewParams, inertia: float) -> BallScrewParams:
+    """The effective inertia J = J_rot + (M1 + M2) l_p² changes through J_rot (motor side:
+    coupling, encoder, what Table 1 cannot know)."""
+    j_rot = inertia - (m.m1 + m.m2) * m.lead**2
+    if not j_rot > 0:
+        raise ValueError(
+            f"inertia {inertia!r} kg·m² is below the nut and slide share "
+            f"(M1 + M2) l_p² = {(m.m1 + m.m2) * m.lead**2!r} kg·m²"
+        )
+    return dataclasses.replace(m, j_rot=j_rot)
+
+
 def _reduced_rhs(m: BallScrewParams) -> Callable[[Any, Any, Any], Any]:
     def rhs(x: Any, u: Any, fr: Any) -> Any:
         return ca.vertcat(x[1], (u - fr) / m.inertia)
@@ -180,7 +194,8 @@ def reduced_order_model(mech: BallScrewParams | None = None, friction: Any = Non
         _friction_for(friction), mech=m, drive_position=0, drive_velocity=1,
         drive_inertia=m.inertia, rigid_inertia=m.inertia, actuator_gain=m.k_u,
         u_max=m.u_max, transmission=m.lead, rest_direction=(1.0 / m.lead, 0.0),
-        input_unit="N·m", drive_unit="rad", rebuild=reduced_order_model,
+        input_unit="N·m", drive_unit="rad", rebuild=reduced_order_model, payload=_payload,
+        set_inertia=_set_inertia,
     )
 
 
@@ -213,7 +228,8 @@ def two_mass_model(mech: BallScrewParams | None = None, friction: Any = None) ->
         drive_inertia=m.j_rot, rigid_inertia=m.inertia, actuator_gain=m.k_u,
         u_max=m.u_max, transmission=m.lead,
         rest_direction=(1.0 / m.lead, 0.0, 1.0, 0.0, 1.0, 0.0),
-        input_unit="N·m", drive_unit="rad", rebuild=two_mass_model,
+        input_unit="N·m", drive_unit="rad", rebuild=two_mass_model, payload=_payload,
+        set_inertia=_set_inertia,
     )
 
 

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.validate import fmt, real
+from smcdesign.errors import ModelError
 from smcdesign.friction import FrictionModel, as_friction_model
 
 __all__ = ["PlantModel", "ModalData", "compose"]
@@ -91,6 +92,12 @@ class PlantModel:
         Units of ``u`` ("N", "N·m") and of the drive coordinate ("m", "rad").
     rebuild : callable
         ``rebuild(mech, friction) -> PlantModel`` of the same family (variations, payload).
+    payload : callable or None
+        ``payload(mech, kg) -> mech``: the family's parameters with a payload [kg] added to
+        the measured body (:meth:`with_payload`).
+    set_inertia : callable or None
+        ``set_inertia(mech, J) -> mech``: the family's parameters with rigid inertia J
+        (:meth:`with_rigid_inertia`).
     """
 
     name: str
@@ -112,6 +119,8 @@ class PlantModel:
     input_unit: str = "N"
     drive_unit: str = "m"
     rebuild: Callable[[Any, Any], PlantModel] | None = field(default=None, repr=False)
+    payload: Callable[[Any, float], Any] | None = field(default=None, repr=False)
+    set_inertia: Callable[[Any, float], Any] | None = field(default=None, repr=False)
     inputs: tuple[str, ...] = ("u",)
     outputs: tuple[str, ...] = ("position", "velocity", "friction")
 
@@ -142,6 +151,23 @@ class PlantModel:
         if self.rebuild is None:
             raise ValueError(f"plant {self.name!r} cannot be rebuilt (no rebuild function)")
         return self.rebuild(mech, self.friction)
+
+    def with_payload(self, kg: float) -> PlantModel:
+        """The same plant with a payload of ``kg`` [kg] on the measured body."""
+        kg = real("payload", kg, "kg", minimum=0.0)
+        if kg == 0.0:
+            return self
+        if self.payload is None:
+            raise ModelError(f"plant {self.name!r} does not say where a payload goes")
+        return self.with_mech(self.payload(self.mech, kg))
+
+    def with_rigid_inertia(self, inertia: float) -> PlantModel:
+        """The same plant with rigid-body inertia ``inertia`` [kg or kg·m²] (e.g. an
+        identified value), changed where the family says (the drive's own inertia)."""
+        inertia = real("inertia", inertia, None, minimum=0.0, strict=True)
+        if self.set_inertia is None:
+            raise ModelError(f"plant {self.name!r} cannot change its inertia")
+        return self.with_mech(self.set_inertia(self.mech, inertia))
 
     def cache_key(self) -> tuple[Any, ...]:
         """What determines the dynamics (for caches of compiled functions)."""
@@ -330,6 +356,8 @@ def compose(
     input_unit: str = "N",
     drive_unit: str = "m",
     rebuild: Callable[[Any, Any], PlantModel] | None = None,
+    payload: Callable[[Any, float], Any] | None = None,
+    set_inertia: Callable[[Any, float], Any] | None = None,
 ) -> PlantModel:
     """Build a :class:`PlantModel` from its mechanical part and a friction model.
 
@@ -348,7 +376,7 @@ def compose(
         Friction at the drive (states appended after the mechanical ones; their names are
         the model's, prefixed with nothing for one state ``z`` and ``z1..zN`` otherwise).
     mech, drive_position, drive_velocity, drive_inertia, rigid_inertia, actuator_gain, u_max,
-    transmission, rest_direction, input_unit, drive_unit, rebuild
+    transmission, rest_direction, input_unit, drive_unit, rebuild, payload, set_inertia
         See :class:`PlantModel`.
     """
     fm = None if friction is None else as_friction_model(friction)
@@ -388,5 +416,5 @@ def compose(
         actuator_gain=float(actuator_gain), u_max=float(u_max),
         transmission=float(transmission),
         rest_direction=tuple(float(r) for r in rest_direction), input_unit=input_unit,
-        drive_unit=drive_unit, rebuild=rebuild,
+        drive_unit=drive_unit, rebuild=rebuild, payload=payload, set_inertia=set_inertia,
     )

@@ -104,6 +104,12 @@ class LinearStageParams:
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown linear-stage parameter field(s): {', '.join(unknown)}")
+        for k, v in data.items():
+            if k == "measure":
+                if not isinstance(v, str):
+                    raise ValueError(f"measure must be 'load' or 'carriage', got {v!r}")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"{k} must be a number, got {v!r}")
         return cls(**dict(data))
 
 
@@ -160,10 +166,22 @@ def linear_stage(
     def rebuild(mech: Any, fr: Any) -> PlantModel:
         return linear_stage(mech, fr, name=name)
 
+    def payload(m: LinearStageParams, kg: float) -> LinearStageParams:
+        # on the measured body: the load if there is one and it is measured, else the carriage
+        if m.flexible and m.measure == "load":
+            return dataclasses.replace(m, load_mass=m.load_mass + kg)
+        return dataclasses.replace(m, mass=m.mass + kg)
+
+    def set_inertia(m: LinearStageParams, total: float) -> LinearStageParams:
+        if not total > m.load_mass:
+            raise ValueError(f"mass {total!r} kg must exceed the load mass {m.load_mass!r} kg")
+        return dataclasses.replace(m, mass=total - m.load_mass)
+
     common = dict(
         mech=p, drive_position=0, drive_velocity=1, drive_inertia=p.mass,
         rigid_inertia=p.total_mass, actuator_gain=p.force_constant, u_max=p.u_max,
-        transmission=1.0, input_unit="N", drive_unit="m", rebuild=rebuild,
+        transmission=1.0, input_unit="N", drive_unit="m", rebuild=rebuild, payload=payload,
+        set_inertia=set_inertia,
     )
     if not p.flexible:
         def rhs(x: Any, u: Any, fr: Any) -> Any:

@@ -52,8 +52,8 @@ def _rigid_inertia(A: np.ndarray, B: np.ndarray, c_pos: np.ndarray) -> float:
     n = A.shape[0]
     # s² G(s) at s → 0 by the modal limit: evaluate at a few small s and extrapolate
     ev = np.abs(np.linalg.eigvals(A))
-    nz = ev[ev > 1e-9 * max(1.0, float(ev.max()) if ev.size else 1.0)]
-    s0 = 1e-4 * (float(nz.min()) if nz.size else 1.0)
+    nz = ev[ev > 1e-6 * max(1.0, float(ev.max()) if ev.size else 1.0)]  # as PlantModel.modes
+    s0 = 1e-3 * (float(nz.min()) if nz.size else 1.0)
     vals = []
     for s in (s0, 2 * s0):
         g = c_pos @ np.linalg.solve(s * np.eye(n) - A, B)

@@ -17,13 +17,11 @@ from smcdesign.rig.testbed import (
     ControllerDesign,
     Testbed,
     default_testbed_path,
-    load_toml,
 )
 
 __all__ = [
     "Testbed",
     "ControllerDesign",
-    "load_toml",
     "default_testbed_path",
     "Instrument",
     "HENE_LAMBDA_512",

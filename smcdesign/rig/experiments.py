@@ -1,29 +1,40 @@
 """Virtual identification experiments on a known plant (for testing and the testbed).
 
-Each function takes the *true* plant (any :class:`smcdesign.plants.PlantModel`), the sample time and an :class:`Instrument`, and returns
-:class:`~smcdesign.identification.data.MeasuredData` in SI units in the friction coordinates
-of the plant: screw angle [rad], screw speed [rad/s], motor torque [N·m]. The position is
-*measured* the way the rig does it: the slide position x2 [m] by a laser interferometer
-(additive noise, then quantization to its resolution), divided by the lead to give the screw
-angle. The closed loops are compiled as one CasADi ``mapaccum`` over the samples (plant step
-of :class:`smcdesign.sim.openloop.Simulator`: ZOH torque, substepped RK4), so runs of 10⁵–10⁶
-samples take well under a second per 10⁵ samples.
+Each function takes the *true* plant (any :class:`smcdesign.plants.PlantModel`), the sample
+time and an :class:`Instrument`, and returns :class:`~smcdesign.identification.data.MeasuredData`
+in SI units in the friction coordinates of the plant (the drive coordinate: screw angle
+[rad], screw speed [rad/s], motor torque [N·m] for a ball screw; position [m], velocity
+[m/s], force [N] for a linear motor). The position is *measured* the way the rig does it:
+the plant's measured position [m] (the slide, by a laser interferometer, or a linear
+encoder) with additive noise, quantized to the resolution, divided by the plant's
+``transmission`` to give the drive coordinate.
+
+Every experiment runs on the one closed-loop engine, :class:`smcdesign.sim.ClosedLoop` (its
+substep and refinement policy, :mod:`smcdesign.sim.integrators`; one compiled ``mapaccum``
+over the samples), with the instrument mapped onto :class:`smcdesign.sim.Instruments`
+(quantization, noise, computation delay, DAC limit). The experimenter's loops are
+:class:`~smcdesign.controllers.base.DiscreteController` subclasses commanding volts; the
+drive turns them into torque/force with the *true* plant's ``actuator_gain``, and the
+recorded torque/force is what the drive's current sensor reports: the applied value, plus
+the instrument's ``torque_noise_std``.
 
 Experiments:
 
 (a) :func:`constant_velocity_sweep` — velocity-controlled runs at a list of velocities under a
-    PI controller on the first-difference velocity of the quantized position; the mean
-    torque once settled against the mean measured velocity is the friction-velocity map
-    (paper Fig. 2).
+    PI controller (:class:`VelocityPI`) on the first-difference velocity of the quantized
+    position; the mean torque once settled against the mean measured velocity is the
+    friction-velocity map (paper Fig. 2).
 (b) :func:`presliding_experiment` — small open-loop torque steps and a ramp below
-    breakaway: presliding responses (paper Fig. 3), for the dynamic fit.
-(c) :func:`closed_loop_trajectory` — PD position control tracking a multi-sine (or any
-    given reference), recording position and torque, for the drive fit.
+    breakaway (:class:`CommandSchedule`): presliding responses (paper Fig. 3), for the
+    dynamic fit.
+(c) :func:`closed_loop_trajectory` — PD position control (:class:`PositionPD`) tracking a
+    multi-sine (or any given reference), recording position and torque, for the drive fit.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,14 +42,21 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from smcdesign._core.validate import nonnegative, positive
+from smcdesign._core.validate import integer_choice, nonnegative, positive
+from smcdesign.controllers.base import DiscreteController
+from smcdesign.errors import NonFiniteStateError
 from smcdesign.identification.data import MeasuredData
-from smcdesign.plants.ballscrew import PlantModel
-from smcdesign.sim import Simulator, default_substeps
+from smcdesign.plants.base import PlantModel
+from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim.integrators import check_substeps, default_substeps
+from smcdesign.sim.results import SimResult
 
 __all__ = [
     "Instrument",
     "HENE_LAMBDA_512",
+    "VelocityPI",
+    "PositionPD",
+    "CommandSchedule",
     "sweep_velocities",
     "constant_velocity_sweep",
     "presliding_experiment",
@@ -54,43 +72,74 @@ HENE_LAMBDA_512 = 632.8e-9 / 512
 
 @dataclass(frozen=True)
 class Instrument:
-    """Measurement chain of the virtual rig.
+    """Measurement chain of the virtual rig: :class:`~smcdesign.sim.Instruments` plus the
+    noise of the torque/force record.
 
     Parameters
     ----------
     quantization : float
-        Interferometer resolution on the slide [m]; 0 disables quantization. Default
+        Resolution of the position sensor [m]; 0 disables quantization. Default
         632.8 nm / 512 ≈ 1.236 nm (HeNe laser, ×512 interpolation).
     noise_std : float
-        Standard deviation of additive white noise on the slide position before
+        Standard deviation of additive white noise on the measured position before
         quantization [m] (air turbulence, electronics, vibration). Default 1 nm.
     torque_noise_std : float
-        Standard deviation of additive white noise on the *recorded* torque [N·m] (e.g. a
-        current sensor); the plant receives the commanded torque. Default 0.
+        Standard deviation of additive white noise on the *recorded* torque/force [N·m or N]
+        (the drive's current sensor); the plant receives the applied value. Default 0.
     seed : int or None
-        Seed of the noise generator (``None``: fresh entropy).
+        Seed of the noise generators (``None``: fresh entropy).
+    delay : int
+        Computation delay of the experimenter's controller in samples (0 or 1). Default 0:
+        the command computed from the sample at t_k is applied from t_k.
+    u_max : float, optional
+        DAC limit [V] (default: the plant's ``u_max``).
     """
 
     quantization: float = HENE_LAMBDA_512
     noise_std: float = 1e-9
     torque_noise_std: float = 0.0
     seed: int | None = 0
+    delay: int = 0
+    u_max: float | None = None
 
     def __post_init__(self) -> None:
         nonnegative("quantization", self.quantization, "m")
         nonnegative("noise_std", self.noise_std, "m")
         nonnegative("torque_noise_std", self.torque_noise_std, "N·m")
         seed = self.seed
-        if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
+        if seed is not None and (not isinstance(seed, numbers.Integral)
+                                 or isinstance(seed, (bool, np.bool_))):
             raise ValueError(f"seed must be an integer or None, got {self.seed!r}")
+        integer_choice("delay", self.delay, (0, 1))
+        if self.u_max is not None:
+            positive("u_max", self.u_max, "V")
 
     def rng(self) -> np.random.Generator:
         """A fresh generator from :attr:`seed`."""
         return np.random.default_rng(self.seed)
 
-    def measure(self, slide_position: Any, noise: Any) -> Any:
-        """Quantized noisy reading [m] of ``slide_position`` [m] (numeric or CasADi)."""
-        y = slide_position + noise
+    def instruments(self, plant: PlantModel) -> Instruments:
+        """The engine's :class:`~smcdesign.sim.Instruments` of this chain on ``plant``.
+
+        The position noise of a run is ``default_rng(seed).normal(0, noise_std, N)``, the
+        stream :meth:`rng` gives; with ``seed=None`` a fresh seed is drawn here.
+        """
+        seed = self.seed if self.seed is not None else int(np.random.SeedSequence().entropy)
+        return Instruments(
+            quantization=float(self.quantization),
+            noise_std=float(self.noise_std),
+            delay=int(self.delay),
+            u_max=float(plant.u_max if self.u_max is None else self.u_max),
+            seed=int(seed),
+        )
+
+    def measure(self, position: Any, noise: Any) -> Any:
+        """Quantized noisy reading [m] of ``position`` [m] (numeric or CasADi).
+
+        The reading rule of :class:`~smcdesign.sim.ClosedLoop`, ``q·floor((x + n)/q + ½)``,
+        for post-processing and checks; the experiments measure through the engine.
+        """
+        y = position + noise
         q = self.quantization
         if q == 0:
             return y
@@ -107,23 +156,8 @@ def _check_common(plant: PlantModel, T: float, instrument: Instrument) -> None:
         raise TypeError(f"instrument must be an Instrument, got {type(instrument).__name__}")
 
 
-def _simulator(plant: PlantModel, T: float, substeps: int | None, max_speed: float) -> Simulator:
-    """Simulator whose default substeps are sized for the speeds this experiment reaches.
-
-    The default of :class:`Simulator` sizes the RK4 substep for the bristle mode at the
-    actuator's top speed; an experiment knows its own speed range (``max_speed`` [rad/s],
-    with margin), which usually allows far fewer substeps.
-    """
-    if substeps is None:
-        try:
-            substeps = default_substeps(plant, T, max_speed=max_speed)  # type: ignore[call-arg]
-        except TypeError:  # older engine without the max_speed rule
-            substeps = default_substeps(plant, T)
-    return Simulator(plant, T, substeps)
-
-
 def _drive_inertia(plant: PlantModel) -> float:
-    """Inertia seen by the motor at low frequency [kg·m²]."""
+    """Inertia seen by the drive at low frequency [kg·m² or kg]."""
     return plant.rigid_inertia
 
 
@@ -140,81 +174,207 @@ def output_filters(plant: PlantModel, T: float, lowpass_hz: float | None) -> lis
 
     fs = 1.0 / T
     out = []
-    if plant.name != "reduced":
-        for f0 in plant.modes().frequency_hz:
-            if 0 < f0 < 0.45 * fs:
-                b, a = iirnotch(float(f0), 1.0, fs=fs)
-                out.append(np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0])
+    for f0 in plant.modes().frequency_hz:  # none for a rigid plant
+        if 0 < f0 < 0.45 * fs:
+            b, a = iirnotch(float(f0), 1.0, fs=fs)
+            out.append(np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0])
     if lowpass_hz is not None and lowpass_hz < 0.45 * fs:
         b, a = butter(2, lowpass_hz, fs=fs)
         out.append(np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0])
     return out
 
 
-def _closed_loop_run(
-    plant: PlantModel,
-    sim: Simulator,
-    instrument: Instrument,
-    law: Any,
-    n_ctrl: int,
-    exo: FloatArray,
-    ctrl0: FloatArray,
-    x0: FloatArray,
-    filters: list[FloatArray] | None = None,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Run a compiled sampled-data loop.
+# ---- the experimenter's controllers -------------------------------------------------------
+class _DriveController(DiscreteController):
+    """Common part: drive coordinate from the measured position, torque → volts, biquads.
 
-    ``law(meas_theta, ctrl_state, exo_k) -> (u, new_ctrl_state)`` in CasADi SX; ``exo`` has
-    one column per sample (reference signals); the noise row is appended here. The output
-    of the law passes through the biquads ``filters`` (transposed direct form II). Returns
-    the torques u_k, the measured screw angles θm_k (used for u_k) and the plant states x_k.
+    The law works in the drive coordinate θ = y / ``transmission`` and in torque (force)
+    units; the command is divided by ``actuator_gain`` [N·m/V or N/V] and passes through the
+    biquads ``filters`` (transposed direct form II, two states each) to give volts.
     """
-    filters = filters or []
-    nx = plant.nx
-    lead = plant.transmission
-    n = exo.shape[1]
-    nf = 2 * len(filters)
-    xs = ca.SX.sym("xs", nx + n_ctrl + nf)
-    w = ca.SX.sym("w", exo.shape[0] + 1)
-    x = xs[:nx]
-    c = xs[nx:nx + n_ctrl]
-    fst = xs[nx + n_ctrl:]
-    theta_m = instrument.measure(plant.h(x)[0], w[-1]) / lead
-    u, c_new = law(theta_m, c, w[:-1])
-    f_new = []
-    for i, (b0, b1, b2, a1, a2) in enumerate(filters):
-        s1, s2 = fst[2 * i], fst[2 * i + 1]
-        y = b0 * u + s1
-        f_new += [b1 * u - a1 * y + s2, b2 * u - a2 * y]
-        u = y
-    xn = sim.step(x, u)
-    fn = ca.Function(
-        "loop", [xs, w], [ca.vertcat(xn, c_new, *f_new), ca.vertcat(u, theta_m)]
-    )
-    ctrl0 = np.concatenate([ctrl0, np.zeros(nf)])
-    noise: FloatArray = np.zeros(n)
-    if instrument.noise_std:
-        noise = np.asarray(instrument.rng().normal(0.0, instrument.noise_std, n), dtype=float)
-    run = fn.mapaccum("loop_run", n)
-    Xdm, Ydm = run(np.concatenate([x0, ctrl0]), np.vstack([exo, noise[None, :]]))
-    X = np.asarray(Xdm, dtype=float)
-    Y = np.asarray(Ydm, dtype=float)
-    states = np.hstack([np.concatenate([x0, ctrl0])[:, None], X])[:nx, :n].T
-    if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(states))):
-        k = int(np.argmax(~np.all(np.isfinite(states), axis=1)))
-        raise FloatingPointError(
-            f"the virtual experiment diverged at sample {k} (t = {k * sim.T:.4g} s): the "
-            "closed loop is unstable for this plant; lower bandwidth_hz or add lowpass_hz"
-        )
-    return Y[0].copy(), Y[1].copy(), states
+
+    def __init__(self, T: float, transmission: float, actuator_gain: float,
+                 filters: list[FloatArray] | None) -> None:
+        self.T = positive("T", T, "s")
+        self.transmission = positive("transmission", transmission, None)
+        self.actuator_gain = positive("actuator_gain", actuator_gain, None)
+        rows = [np.asarray(f, dtype=float).ravel() for f in (filters or [])]
+        for r in rows:
+            if r.size != 5 or not np.all(np.isfinite(r)):
+                raise ValueError("filters must be finite rows [b0, b1, b2, a1, a2]")
+        self.filters = rows
+
+    def _filter_states(self) -> tuple[str, ...]:
+        return tuple(f"filter{i}_{j}" for i in range(len(self.filters)) for j in (1, 2))
+
+    def _volts(self, u: Any, fst: Any) -> tuple[Any, list[Any]]:
+        """Volts for torque ``u`` through the biquads, and the biquads' next states."""
+        v = u / self.actuator_gain
+        nxt: list[Any] = []
+        for i, (b0, b1, b2, a1, a2) in enumerate(self.filters):
+            s1, s2 = fst[2 * i], fst[2 * i + 1]
+            out = b0 * v + s1
+            nxt += [b1 * v - a1 * out + s2, b2 * v - a2 * out]
+            v = out
+        return v, nxt
+
+
+class VelocityPI(_DriveController):
+    """Velocity PI on the first difference of the measured drive position, command in volts.
+
+    ``u = Kp e + Ki ∫e + J_ff·θ̈_ref`` [N·m or N] with ``e = θ̇_ref − (θ_k − θ_{k−1})/T``,
+    θ = y / transmission; the reference ``(r, ṙ, r̈)`` is that of the measured position [m],
+    so θ̇_ref = ṙ / transmission, θ̈_ref = r̈ / transmission (acceleration feedforward with
+    the inertia ``inertia_ff``, 0 to disable). Output: ``u / actuator_gain`` through the
+    biquads ``filters``.
+    """
+
+    name = "velocity_pi"
+
+    def __init__(self, T: float, kp: float, ki: float, *, transmission: float = 1.0,
+                 actuator_gain: float = 1.0, inertia_ff: float = 0.0,
+                 filters: list[FloatArray] | None = None) -> None:
+        super().__init__(T, transmission, actuator_gain, filters)
+        self.kp = positive("kp", kp, None)
+        self.ki = nonnegative("ki", ki, None)
+        self.inertia_ff = nonnegative("inertia_ff", inertia_ff, None)
+        self.state_names = ("theta_prev", "integral", *self._filter_states())
+
+    def initial_state(self, y0: float = 0.0) -> FloatArray:
+        x = np.zeros(self.nc)
+        x[0] = y0 / self.transmission
+        return x
+
+    def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
+        theta = y / self.transmission
+        w = (theta - xc[0]) / self.T
+        e = ref[1] / self.transmission - w
+        integ = xc[1] + e * self.T
+        u = self.kp * e + self.ki * integ + self.inertia_ff * ref[2] / self.transmission
+        v, fst = self._volts(u, xc[2:])
+        return ca.vertcat(theta, integ, *fst), v, []
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "kp": self.kp, "ki": self.ki,
+                "inertia_ff": self.inertia_ff, "filters": len(self.filters)}
+
+
+class PositionPD(_DriveController):
+    """PD position control of the drive coordinate, command in volts.
+
+    ``u = Kp (r − θ_k) + Kd (ṙ − (θ_k − θ_{k−1})/T)`` [N·m or N], θ = y / transmission and
+    ``(r, ṙ)`` the reference of the measured position divided by the transmission. Output:
+    ``u / actuator_gain`` through the biquads ``filters``.
+    """
+
+    name = "position_pd"
+
+    def __init__(self, T: float, kp: float, kd: float, *, transmission: float = 1.0,
+                 actuator_gain: float = 1.0, filters: list[FloatArray] | None = None) -> None:
+        super().__init__(T, transmission, actuator_gain, filters)
+        self.kp = positive("kp", kp, None)
+        self.kd = nonnegative("kd", kd, None)
+        self.state_names = ("theta_prev", *self._filter_states())
+
+    def initial_state(self, y0: float = 0.0) -> FloatArray:
+        x = np.zeros(self.nc)
+        x[0] = y0 / self.transmission
+        return x
+
+    def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
+        theta = y / self.transmission
+        r, rd = ref[0] / self.transmission, ref[1] / self.transmission
+        u = self.kp * (r - theta) + self.kd * (rd - (theta - xc[0]) / self.T)
+        v, fst = self._volts(u, xc[1:])
+        return ca.vertcat(theta, *fst), v, []
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "kp": self.kp, "kd": self.kd,
+                "filters": len(self.filters)}
+
+
+class CommandSchedule(DiscreteController):
+    """Open loop: plays a sampled command ``volts[k]`` [V] at sample k (held afterwards).
+
+    The state is the sample counter; the measurement and reference are ignored.
+    """
+
+    state_names = ("k",)
+    name = "command_schedule"
+
+    def __init__(self, T: float, volts: ArrayLike) -> None:
+        self.T = positive("T", T, "s")
+        v = np.asarray(volts, dtype=float).ravel()
+        if v.size == 0 or not np.all(np.isfinite(v)):
+            raise ValueError("volts must be a non-empty finite sampled command [V]")
+        self.volts = v
+
+    def initial_state(self, y0: float = 0.0) -> FloatArray:
+        return np.zeros(1)
+
+    def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
+        v = self.volts
+        if v.size == 1:
+            return xc[0] + 1.0, ca.SX(float(v[0])), []
+        # linear interpolation on the integer grid: exactly volts[k] at sample k
+        table = ca.interpolant(f"{self.name}_table", "linear",
+                               [np.arange(v.size, dtype=float)], v)
+        k = ca.fmin(xc[0], float(v.size - 1))
+        return xc[0] + 1.0, table(k), []
+
+
+# ---- running an experiment on the engine -----------------------------------------------------
+class _Samples:
+    """Sampled reference ``(r, ṙ, r̈)`` of the measured position [m, m/s, m/s²], one value
+    per sample, in the form :meth:`ClosedLoop.run` takes."""
+
+    def __init__(self, r: FloatArray, rd: FloatArray, rdd: FloatArray | None = None) -> None:
+        self.r, self.rd = r, rd
+        self.rdd = np.zeros_like(r) if rdd is None else rdd
+
+    def evaluate(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        n = np.size(t)
+        if n != self.r.size:
+            raise ValueError(f"sampled reference has {self.r.size} samples, run needs {n}")
+        return self.r, self.rd, self.rdd
+
+
+def _substeps(plant: PlantModel, T: float, substeps: int | None, max_speed: float) -> int:
+    """Base substeps: given, or the rule of :func:`default_substeps` for the speeds this
+    experiment reaches (``max_speed`` [drive units/s], with margin) rather than the actuator
+    limit, which usually allows far fewer substeps."""
+    if substeps is None:
+        return default_substeps(plant, T, max_speed=max_speed)
+    if (not isinstance(substeps, numbers.Integral) or isinstance(substeps, (bool, np.bool_))
+            or substeps < 1):
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    return int(substeps)
+
+
+def _run(plant: PlantModel, controller: DiscreteController, instrument: Instrument,
+         n: int, substeps: int, reference: _Samples | None, hint: str) -> SimResult:
+    """``n`` samples of ``controller`` on ``plant`` through ``instrument`` (one ClosedLoop
+    run); the bristle-mode stability of the substep is checked on the result."""
+    loop = ClosedLoop(plant, controller, instrument.instruments(plant), substeps)
+    try:
+        res = loop.run(n_steps=n, reference=reference)
+    except NonFiniteStateError as exc:
+        raise NonFiniteStateError(f"the virtual experiment diverged: {exc}; {hint}") from None
+    check_substeps(plant, loop.T, substeps, res.x[:, plant.drive_velocity], stacklevel=4)
+    return res
 
 
 def _record_torque(u: FloatArray, instrument: Instrument, offset: int) -> FloatArray:
+    """What the drive's current sensor reports: the applied torque ``u`` plus white noise of
+    ``torque_noise_std`` (a stream of its own per experiment ``offset``)."""
     if instrument.torque_noise_std == 0:
         return u
     # a different stream than the position noise (same seed, shifted)
     seed = None if instrument.seed is None else instrument.seed + 7919 * (offset + 1)
     return u + np.random.default_rng(seed).normal(0.0, instrument.torque_noise_std, u.size)
+
+
+_UNSTABLE = "the closed loop is unstable for this plant; lower bandwidth_hz or add lowpass_hz"
 
 
 def sweep_velocities(v_min: float, v_max: float, n_per_side: int) -> FloatArray:
@@ -245,42 +405,46 @@ def constant_velocity_sweep(
 ) -> MeasuredData:
     """Friction-velocity map by velocity-controlled constant-speed runs (paper Fig. 2).
 
-    The runs follow each other in the order of ``velocities`` (as on a rig). Velocity is
-    the first difference of the quantized screw angle; a PI controller
+    The runs follow each other in the order of ``velocities`` (as on a rig), in one
+    :class:`~smcdesign.sim.ClosedLoop` run. Velocity is the first difference of the
+    quantized drive position; a PI controller (:class:`VelocityPI`)
     ``u = Kp e + Ki ∫e`` with ``Kp = J ωc``, ``Ki = Kp ωc / 4`` (ωc = 2π·``bandwidth_hz``,
-    J the plant's effective inertia) holds each reference. Each run first settles for
-    ``max(settle_time, settle_travel / |v_slide|)`` and is then averaged over
-    ``max(average_time, average_travel / |v_slide|)``: the bristle transient scales with
+    J the plant's rigid-body inertia) holds each reference, commanding ``u / actuator_gain``
+    volts. Each run first settles for ``max(settle_time, settle_travel / |v_meas|)``
+    (v_meas = v · transmission, the speed of the measured body) and is then averaged over
+    ``max(average_time, average_travel / |v_meas|)``: the bristle transient scales with
     travel, not time, so slow runs settle longer.
 
     Parameters
     ----------
     plant : PlantModel
-        True plant (torque input [N·m]).
+        True plant.
     T : float
         Sample time [s].
     instrument : Instrument
-        Position measurement and torque-record noise.
+        Position measurement, delay, DAC limit and torque-record noise.
     velocities : array_like
-        Screw-speed references [rad/s], non-zero.
+        Drive-speed references [rad/s or m/s], non-zero.
     bandwidth_hz : float
         Velocity-loop crossover [Hz].
     settle_travel, average_travel : float
-        Slide travel [m] to discard / to average over.
+        Travel of the measured body [m] to discard / to average over.
     settle_time, average_time : float
         Minimum durations [s].
     lowpass_hz : float, optional
-        2nd-order low-pass on the torque command [Hz]; structural modes of a two-mass plant
-        are notched automatically (:func:`output_filters`).
+        2nd-order low-pass on the command [Hz]; structural modes of a plant with modes are
+        notched automatically (:func:`output_filters`).
     substeps : int, optional
-        RK4 substeps per sample (default from :func:`smcdesign.sim.openloop.default_substeps`).
+        Base RK4 substeps per sample (default: :func:`smcdesign.sim.default_substeps` at
+        twice the largest reference speed).
 
     Returns
     -------
     MeasuredData
         One row per run: ``velocity`` (mean measured speed over the window [rad/s]),
-        ``force`` (mean torque [N·m]), ``velocity_ref`` [rad/s], ``force_std`` (std of the
-        torque samples in the window [N·m]) and ``duration`` (window length [s]).
+        ``force`` (mean recorded torque [N·m]), ``velocity_ref`` [rad/s], ``force_std`` (std
+        of the torque samples in the window [N·m]) and ``duration`` (window length [s]).
+        (Drive units: m/s and N for a linear motor.)
     """
     _check_common(plant, T, instrument)
     vel = np.asarray(velocities, dtype=float).ravel()
@@ -294,7 +458,7 @@ def constant_velocity_sweep(
     ):
         positive(name, val, unit)
     nonnegative("settle_time", settle_time, "s")
-    sim = _simulator(plant, T, substeps, 2.0 * float(np.max(np.abs(vel))))
+    n_sub = _substeps(plant, T, substeps, 2.0 * float(np.max(np.abs(vel))))
     lead = plant.transmission
     J = _drive_inertia(plant)
     wc = 2 * math.pi * bandwidth_hz
@@ -303,28 +467,21 @@ def constant_velocity_sweep(
     refs, windows = [], []
     n0 = 0
     for v in vel:
-        v_slide = abs(v) * lead
-        ns = max(1, int(math.ceil(max(settle_time, settle_travel / v_slide) / T)))
-        na = max(2, int(math.ceil(max(average_time, average_travel / v_slide) / T)))
+        v_meas = abs(v) * lead
+        ns = max(1, int(math.ceil(max(settle_time, settle_travel / v_meas) / T)))
+        na = max(2, int(math.ceil(max(average_time, average_travel / v_meas) / T)))
         refs.append(np.full(ns + na, v))
         windows.append((n0 + ns, n0 + ns + na))
         n0 += ns + na
-    ref = np.concatenate(refs)
-
-    def law(theta_m: Any, c: Any, exo: Any) -> tuple[Any, Any]:
-        prev, integ = c[0], c[1]
-        e = exo[0] - (theta_m - prev) / T
-        integ_new = integ + e * T
-        u = kp * e + ki * integ_new
-        return u, ca.vertcat(theta_m, integ_new)
-
-    x0 = plant.initial_state()
-    theta0 = float(instrument.measure(plant.output(x0)[0], 0.0)) / lead
-    u, theta_m, _ = _closed_loop_run(
-        plant, sim, instrument, law, 2, ref[None, :], np.array([theta0, 0.0]), x0,
-        output_filters(plant, T, lowpass_hz),
-    )
-    u_rec = _record_torque(u, instrument, 0)
+    w_ref = np.concatenate(refs)
+    # reference of the measured position: speed w_ref·lead, position its running integral
+    rd = w_ref * lead
+    r = np.concatenate([[0.0], np.cumsum(rd[:-1]) * T])
+    ctrl = VelocityPI(T, kp, ki, transmission=lead, actuator_gain=plant.actuator_gain,
+                      filters=output_filters(plant, T, lowpass_hz))
+    res = _run(plant, ctrl, instrument, w_ref.size, n_sub, _Samples(r, rd), _UNSTABLE)
+    theta_m = res.signals["y"] / lead
+    u_rec = _record_torque(res.u, instrument, 0)
     rows: dict[str, list[float]] = {k: [] for k in
                                     ("velocity", "force", "velocity_ref", "force_std", "duration")}
     for v, (a, b) in zip(vel, windows, strict=True):
@@ -351,17 +508,22 @@ def presliding_experiment(
 ) -> MeasuredData:
     """Open-loop torque steps and a triangular ramp below breakaway (paper Fig. 3).
 
+    The torque schedule is commanded in volts (``/ actuator_gain``) by a
+    :class:`CommandSchedule` on :class:`~smcdesign.sim.ClosedLoop`, so the position is
+    measured by the same instrument model as in the closed-loop experiments.
+
     Parameters
     ----------
     plant : PlantModel
-        True plant, starting at rest with z = 0.
+        True plant, starting at rest with its friction unloaded.
     T : float
         Sample time [s].
     instrument : Instrument
         Position measurement; ``torque_noise_std`` is added to the recorded torque.
     amplitude : float, optional
-        Largest torque [N·m]. Default: half the smaller breakaway level of the plant's
-        friction (an experimenter sets it below the breakaway torque measured beforehand).
+        Largest torque [N·m] (force [N]). Default: half the smaller breakaway level of the
+        plant's friction (an experimenter sets it below the breakaway torque measured
+        beforehand).
     levels : array_like, optional
         Step levels as fractions of ``amplitude``, each held ``hold`` seconds. Default
         ``0, .5, 1, .5, 0, -.5, -1, -.5, 0``.
@@ -371,13 +533,15 @@ def presliding_experiment(
         Duration of the final triangle 0 → +A → −A → 0 [s] (0: no ramp); followed by a rest
         of ``hold``.
     substeps : int, optional
-        RK4 substeps per sample.
+        Base RK4 substeps per sample (default: :func:`smcdesign.sim.default_substeps` at ten
+        times the largest Stribeck velocity: below breakaway the speed stays small).
 
     Returns
     -------
     MeasuredData
-        ``time`` [s], ``input`` (torque [N·m], held over each sample), ``position``
-        (measured screw angle [rad]) and ``true_position`` [rad].
+        ``time`` [s], ``input`` (recorded torque [N·m], held over each sample), ``position``
+        (measured drive position [rad]) and ``true_position`` [rad] (m and N for a linear
+        motor).
     """
     _check_common(plant, T, instrument)
     positive("hold", hold, "s")
@@ -402,19 +566,17 @@ def presliding_experiment(
         tri = np.interp(s, [0, 0.25, 0.75, 1.0], [0, 1, -1, 0]) * amplitude
         parts += [tri, np.zeros(nh)]
     u = np.concatenate(parts)
-    # below breakaway the speed stays small; size the step for a generous 10 vs
-    sim = _simulator(plant, T, substeps, 10.0 * fm.velocity_scale_max())
-    res = sim.simulate(u)
-    x2 = res.slide_position[:-1]
-    rng = instrument.rng()
-    noise = rng.normal(0.0, instrument.noise_std, x2.size) if instrument.noise_std else 0.0
-    pos = np.asarray(instrument.measure(x2, noise), dtype=float) / plant.transmission
+    n_sub = _substeps(plant, T, substeps, 10.0 * fm.velocity_scale_max())
+    ctrl = CommandSchedule(T, u / plant.actuator_gain)
+    res = _run(plant, ctrl, instrument, u.size, n_sub, None,
+               "the torque schedule drives the plant out of the simulated range")
+    lead = plant.transmission
     return MeasuredData(
         {
             "time": res.t[:-1],
-            "input": _record_torque(u, instrument, 1),
-            "position": pos,
-            "true_position": x2 / plant.transmission,
+            "input": _record_torque(res.u, instrument, 1),
+            "position": res.signals["y"] / lead,
+            "true_position": res.slide_position[:-1] / lead,
         },
         source="<presliding>",
     )
@@ -437,8 +599,10 @@ def closed_loop_trajectory(
 ) -> MeasuredData:
     """PD position control tracking a multi-sine: data for :class:`DriveFit`.
 
-    ``u = Kp (r − θm) + Kd (ṙ − Δθm/T)`` with ``Kp = J ωc²``, ``Kd = 2 ζ J ωc``; the velocity
-    is the first difference of the quantized measured angle.
+    ``u = Kp (r − θm) + Kd (ṙ − Δθm/T)`` with ``Kp = J ωc²``, ``Kd = 2 ζ J ωc``
+    (:class:`PositionPD`, commanding ``u / actuator_gain`` volts, on
+    :class:`~smcdesign.sim.ClosedLoop`); the velocity is the first difference of the
+    quantized measured drive position.
 
     Parameters
     ----------
@@ -454,20 +618,23 @@ def closed_loop_trajectory(
         Multi-sine components: ``r(t) = w(t) Σ A_i sin(2π f_i t)`` [rad], with a
         ``(1 − cos)`` fade-in ``w`` over ``fade_in`` seconds.
     reference : array_like, optional
-        Sampled position reference [rad] to use instead (e.g. S-curves); ṙ by differences.
+        Sampled drive-position reference [rad] to use instead (e.g. S-curves); ṙ by
+        differences.
     bandwidth_hz, damping : float
         PD design crossover [Hz] and damping ratio.
     lowpass_hz : float, optional
-        2nd-order low-pass on the torque command [Hz] (structural modes are notched
+        2nd-order low-pass on the command [Hz] (structural modes are notched
         automatically, see :func:`output_filters`).
     substeps : int, optional
-        RK4 substeps per sample.
+        Base RK4 substeps per sample (default: :func:`smcdesign.sim.default_substeps` at
+        twice the largest reference speed).
 
     Returns
     -------
     MeasuredData
-        ``time`` [s], ``position`` (measured screw angle [rad]), ``force`` (motor torque
-        [N·m], held over each sample), ``reference`` [rad] and ``true_velocity`` [rad/s].
+        ``time`` [s], ``position`` (measured drive position [rad]), ``force`` (recorded
+        motor torque [N·m], held over each sample), ``reference`` [rad] and
+        ``true_velocity`` [rad/s] (m, N, m/s for a linear motor).
     """
     _check_common(plant, T, instrument)
     positive("bandwidth_hz", bandwidth_hz, "Hz")
@@ -492,28 +659,19 @@ def closed_loop_trajectory(
     rdot = np.gradient(r, T)
     J = _drive_inertia(plant)
     wc = 2 * math.pi * bandwidth_hz
-    kp = J * wc**2
-    kd = 2 * damping * J * wc
     lead = plant.transmission
-
-    def law(theta_m: Any, c: Any, exo: Any) -> tuple[Any, Any]:
-        u = kp * (exo[0] - theta_m) + kd * (exo[1] - (theta_m - c[0]) / T)
-        return u, ca.vertcat(theta_m)
-
-    x0 = plant.initial_state()
-    theta0 = float(instrument.measure(plant.output(x0)[0], 0.0)) / lead
-    sim = _simulator(plant, T, substeps, 2.0 * float(np.max(np.abs(rdot))) + 1e-12)
-    u, theta_m, states = _closed_loop_run(
-        plant, sim, instrument, law, 1, np.vstack([r, rdot]), np.array([theta0]), x0,
-        output_filters(plant, T, lowpass_hz),
-    )
+    ctrl = PositionPD(T, J * wc**2, 2 * damping * J * wc, transmission=lead,
+                      actuator_gain=plant.actuator_gain,
+                      filters=output_filters(plant, T, lowpass_hz))
+    n_sub = _substeps(plant, T, substeps, 2.0 * float(np.max(np.abs(rdot))) + 1e-12)
+    res = _run(plant, ctrl, instrument, n, n_sub, _Samples(r * lead, rdot * lead), _UNSTABLE)
     return MeasuredData(
         {
             "time": np.asarray(t, dtype=float),
-            "position": theta_m,
-            "force": _record_torque(u, instrument, 2),
+            "position": res.signals["y"] / lead,
+            "force": _record_torque(res.u, instrument, 2),
             "reference": np.asarray(r, dtype=float),
-            "true_velocity": states[:, plant.drive_velocity],
+            "true_velocity": res.x[:-1, plant.drive_velocity],
         },
         source="<trajectory>",
     )

@@ -1,6 +1,6 @@
 """The virtual experiment: the "true" ball-screw slide and the instruments the paper used.
 
-The values live in one config file, ``smcdesign/data/testbed.toml`` (each with a one-line
+The values live in one config file, ``smcdesign/data/default.toml`` (each with a one-line
 reason). :class:`Testbed` loads it, builds the true two-mass plant with direction-biased LuGre
 friction, and builds controllers from *nominal or identified* values, never from the truth.
 """
@@ -11,7 +11,6 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -30,49 +29,14 @@ from smcdesign.plants.ballscrew import BallScrewParams, PlantModel, two_mass_mod
 from smcdesign.sim import SimResult, Simulator
 from smcdesign.sim.closedloop import ClosedLoop, Instruments
 
-__all__ = ["Testbed", "ControllerDesign", "load_toml", "default_testbed_path"]
+__all__ = ["Rig", "Testbed", "ControllerDesign", "default_testbed_path"]
 
 
 def default_testbed_path() -> Path:
-    """Path of the bundled ``testbed.toml``."""
-    return Path(str(resources.files("smcdesign") / "data" / "testbed.toml"))
+    """Path of the bundled default configuration (the paper's rig)."""
+    from smcdesign.config import default_config_path
 
-
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; errors name the file (:class:`ConfigError`)."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {p}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
-
-
-def _table(cfg: Mapping[str, Any], key: str, source: str) -> dict[str, Any]:
-    node: Any = cfg
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            raise ConfigError(f"{source}: missing table [{key}]")
-        node = node[part]
-    if not isinstance(node, Mapping):
-        raise ConfigError(f"{source}: [{key}] must be a table")
-    return dict(node)
-
-
-def _wrap(source: str, table: str, fn: Any, data: Mapping[str, Any]) -> Any:
-    try:
-        return fn(data)
-    except ConfigError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{source}: [{table}]: {exc}") from None
+    return default_config_path()
 
 
 @dataclass(frozen=True)
@@ -153,36 +117,48 @@ class Testbed:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> Testbed:
-        """Load a testbed config (default: the bundled one)."""
-        src = Path(path) if path is not None else default_testbed_path()
-        cfg = load_toml(src)
-        return cls.from_dict(cfg, source=str(src))
+        """Load the rig from a configuration file (default: the bundled one, the paper's rig).
+
+        Any file of the one schema (:mod:`smcdesign.config`) or a former ``testbed.toml``.
+        """
+        from smcdesign.config import load_config
+
+        return cls.from_config(load_config(path))
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any], source: str = "<config>") -> Testbed:
-        """Build from a parsed config (see ``testbed.toml``)."""
-        mech = _wrap(source, "true.mech", BallScrewParams.from_dict,
-                     _table(cfg, "true.mech", source))
-        fr = _wrap(source, "true.friction", LuGreParams.from_dict,
-                   _table(cfg, "true.friction", source))
-        ins_d = _table(cfg, "instruments", source)
-        ins = _wrap(source, "instruments", lambda d: Instruments(**d), ins_d)
-        samp = _table(cfg, "sampling", source)
-        T = samp.get("T")
-        if not isinstance(T, (int, float)) or not math.isfinite(T) or T <= 0:
-            raise ConfigError(f"{source}: [sampling] T must be a period > 0 [s], got {T!r}")
-        nom = _table(cfg, "nominal", source)
-        fr_hat = _wrap(source, "nominal.friction", LuGreParams.from_dict,
-                       _table(cfg, "nominal.friction", source))
-        for key in ("j_hat", "k_u"):
-            v = nom.get(key)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"{source}: [nominal] {key} must be a number > 0, got {v!r}")
-        des = _wrap(source, "controller", lambda d: ControllerDesign(**d),
-                    _table(cfg, "controller", source))
-        return cls(mech=mech, friction=fr, instruments=ins, T=float(T),
-                   j_hat=float(nom["j_hat"]), k_u_hat=float(nom["k_u"]),
-                   friction_hat=fr_hat, design=des)
+        """Build from a parsed configuration (the one schema, or a former testbed file)."""
+        from smcdesign.config import config_from_dict
+
+        return cls.from_config(config_from_dict(cfg, source))
+
+    @classmethod
+    def from_config(cls, config: Any) -> Testbed:
+        """The paper's testbed from a :class:`~smcdesign.config.Config`.
+
+        The paper's study runs on a ball-screw rig: the rig's plant must be a ball screw
+        (``kind = "ball_screw_two_mass"``). Other rigs are simulated, designed and analysed
+        through :mod:`smcdesign.config` directly.
+        """
+        src = config.source
+        mech = config.plant.mech
+        if not isinstance(mech, BallScrewParams):
+            raise ConfigError(
+                f"{src}: [rig.plant] the paper's testbed (reproduce) is a ball-screw rig; got "
+                f"kind {config.tables['rig']['plant'].get('kind')!r}"
+            )
+        ct = config.controller
+        try:
+            des = ControllerDesign(**{k: ct[k] for k in (
+                "lam", "eta", "phi", "kalman_process_noise", "kalman_measurement_noise",
+                "kalman_disturbance_noise") if k in ct})
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{src}: [controller] {exc}") from None
+        nominal = config.nominal_plant
+        return cls(mech=mech, friction=config.plant.friction.params,
+                   instruments=config.instruments, T=config.sample_time,
+                   j_hat=nominal.rigid_inertia, k_u_hat=nominal.actuator_gain,
+                   friction_hat=nominal.friction.params, design=des)
 
     # plants --------------------------------------------------------------------------------
     def true_plant(self) -> PlantModel:
@@ -268,5 +244,97 @@ class Testbed:
         v = np.clip(np.asarray(volts, float), -self.instruments.u_max, self.instruments.u_max)
         sim = Simulator(self.true_plant(), self.T)
         res = sim.simulate(self.mech.k_u * v)
+        res.signals["v_cmd"] = v
+        return res
+
+
+_CONTEXT_KEYS = ("lam", "eta", "phi", "kalman", "kalman_process_noise",
+                 "kalman_measurement_noise", "kalman_disturbance_noise")
+
+
+class Rig:
+    """A virtual rig of any plant, from a :class:`~smcdesign.config.Config`.
+
+    The true plant and the instruments come from ``[rig]``; controllers are built by the
+    registry (:func:`smcdesign.controllers.registry.build_controller`) from what the
+    controller is told (``[nominal]``), never from the truth. :class:`Testbed` is the paper's
+    ball-screw study on top of the same configuration.
+
+    Parameters
+    ----------
+    config : Config
+        A loaded configuration (:func:`smcdesign.config.load_config`).
+
+    Examples
+    --------
+    >>> rig = Rig.load()                       # the bundled default: the paper's rig
+    >>> res = rig.run(duration=0.01)            # the config's controller and reference
+    >>> res.signals["y"].shape
+    (50,)
+    """
+
+    def __init__(self, config: Any):
+        from smcdesign.config import Config
+
+        if not isinstance(config, Config):
+            raise TypeError(f"config must be a Config, got {type(config).__name__}")
+        self.config = config
+        self.plant: PlantModel = config.plant
+        self.nominal_plant: PlantModel = config.nominal_plant
+        self.instruments: Instruments = config.instruments
+        self.T: float = config.sample_time
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> Rig:
+        """The rig of a configuration file (default: the bundled one)."""
+        from smcdesign.config import load_config
+
+        return cls(load_config(path))
+
+    def context(self, nominal_plant: PlantModel | None = None) -> Any:
+        """The :class:`~smcdesign.controllers.registry.ControllerContext` of this rig: the
+        nominal plant (or ``nominal_plant``, e.g. identified), T, delay, DAC limit and the
+        design values of ``[controller]``."""
+        from smcdesign.controllers.registry import ControllerContext
+
+        ct = self.config.controller
+        return ControllerContext(
+            nominal_plant or self.nominal_plant, T=self.T, delay=self.instruments.delay,
+            u_max=self.instruments.u_max, **{k: ct[k] for k in _CONTEXT_KEYS if k in ct},
+        )
+
+    def controller(self, kind: str | None = None, options: Mapping[str, Any] | None = None,
+                   *, nominal_plant: PlantModel | None = None) -> Any:
+        """A controller of ``kind`` (default: the config's) with ``options`` (default: the
+        config's ``[controller]`` options when ``kind`` is the config's, else none)."""
+        from smcdesign.controllers.registry import build_controller
+
+        ct = self.config.controller
+        k = ct["kind"] if kind is None else kind
+        if options is None:
+            options = {key: v for key, v in ct.items()
+                       if key != "kind" and key not in _CONTEXT_KEYS} if k == ct["kind"] else {}
+        return build_controller(k, options, self.context(nominal_plant))
+
+    def closed_loop(self, controller: Any = None) -> ClosedLoop:
+        """The controller (default: the config's) on the true plant through the instruments."""
+        return ClosedLoop(self.plant, controller if controller is not None
+                          else self.controller(), self.instruments)
+
+    def run(self, controller: Any = None, reference: Any = None, duration: float | None = None,
+            seed: int | None = None) -> SimResult:
+        """One closed-loop run (defaults: the config's controller, reference, duration and
+        seed)."""
+        cfg = self.config
+        seed = cfg.seed if seed is None else seed
+        return self.closed_loop(controller).run(
+            cfg.duration if duration is None else duration,
+            cfg.reference if reference is None else reference, seed=seed,
+        )
+
+    def open_loop(self, volts: Any) -> SimResult:
+        """Open-loop response to a sampled command voltage sequence [V] (held per sample)."""
+        v = np.clip(np.asarray(volts, float), -self.instruments.u_max, self.instruments.u_max)
+        res = Simulator(self.plant, self.T).simulate(self.plant.actuator_gain * v)
         res.signals["v_cmd"] = v
         return res
