@@ -16,13 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from smcdesign.controllers import (
-    PIDController,
-    PIDParams,
-    SlidingModeController,
-    SMCParams,
-    design_kalman,
-)
+from smcdesign.controllers import PIDController, SlidingModeController
+from smcdesign.controllers.registry import ControllerContext, build_controller
 from smcdesign.errors import ConfigError
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.plants.ballscrew import BallScrewParams, PlantModel, two_mass_model
@@ -184,50 +179,50 @@ class Testbed:
         )
 
     # controllers -----------------------------------------------------------------------------
+    def context(self) -> ControllerContext:
+        """What controllers are built from: the nominal plant, T, delay, DAC and the design."""
+        return ControllerContext.from_design(
+            self.nominal_plant(), self.T, delay=self.instruments.delay,
+            u_max=self.instruments.u_max, design=self.design,
+        )
+
     def smc(self, *, gain: str = "variable", pairing: str = "causal", K: float = 0.0,
             eta: float | None = None, phi: float | None = None, lam: float | None = None,
             kalman: bool = True, K_max: float | None = None,
             disturbance_noise: float | None = None,
             name: str | None = None) -> SlidingModeController:
-        """A sliding mode controller built from nominal values and the design.
+        """A sliding mode controller built by the registry from nominal values and the design.
 
-        ``disturbance_noise`` [N·m per sample] overrides the design's Kalman disturbance
-        state (0 = none: the filter treats the friction error as white process noise).
+        ``gain="variable"`` is kind ``vgsmc``, ``"fixed"`` kind ``smc``. ``disturbance_noise``
+        [N·m per sample] overrides the design's Kalman disturbance state (0 = none: the
+        filter treats the friction error as white process noise).
         """
-        d = self.design
-        kf = None
-        if kalman:
-            dn = d.kalman_disturbance_noise if disturbance_noise is None else disturbance_noise
-            kf = design_kalman(self.nominal_plant(), self.T,
-                               process_noise_torque=d.kalman_process_noise,
-                               measurement_noise=d.kalman_measurement_noise,
-                               disturbance_noise=dn if dn > 0 else None)
-        params = SMCParams(
-            lam=d.lam if lam is None else lam,
-            j_hat=self.j_hat,
-            k_u=self.k_u_hat,
-            lead=self.mech.lead,
-            gain=gain,  # type: ignore[arg-type]
-            K=K,
-            eta=d.eta if eta is None else eta,
-            pairing=pairing,  # type: ignore[arg-type]
-            phi=d.phi if phi is None else phi,
-            K_max=K_max,
-            friction=self.friction_hat,
-            delay=self.instruments.delay,
-            u_max=self.instruments.u_max,
-            T=self.T,
-            kalman=kf,
-        )
-        return SlidingModeController(params, name=name)
+        if gain not in ("variable", "fixed"):
+            raise ValueError(f"gain must be 'variable' or 'fixed', got {gain!r}")
+        opts: dict[str, Any] = {"kalman": kalman}
+        for key, val in (("eta", eta), ("phi", phi), ("lam", lam),
+                         ("disturbance_noise", disturbance_noise), ("name", name)):
+            if val is not None:
+                opts[key] = val
+        if gain == "variable":
+            opts["pairing"] = pairing
+            if K_max is not None:
+                opts["K_max"] = K_max
+            kind = "vgsmc"
+        else:
+            opts["K"] = K
+            kind = "smc"
+        ctrl = build_controller(kind, opts, self.context())
+        assert isinstance(ctrl, SlidingModeController)
+        return ctrl
 
     def pid(self, kp: float, ki: float = 0.0, kd: float = 0.0, tf: float = 0.0,
             feedforward: bool = False) -> PIDController:
-        """A PID controller on the slide position (optionally with LuGre feedforward)."""
-        return PIDController(PIDParams(
-            kp=kp, ki=ki, kd=kd, tf=tf, u_max=self.instruments.u_max, T=self.T,
-            friction=self.friction_hat if feedforward else None,
-            k_u=self.k_u_hat, lead=self.mech.lead))
+        """A PID controller on the slide position (optionally with friction feedforward)."""
+        ctrl = build_controller("pid", {"kp": kp, "ki": ki, "kd": kd, "tf": tf,
+                                        "feedforward": feedforward}, self.context())
+        assert isinstance(ctrl, PIDController)
+        return ctrl
 
     # experiments ------------------------------------------------------------------------------
     def closed_loop(self, controller: Any) -> ClosedLoop:
