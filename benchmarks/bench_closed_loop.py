@@ -44,7 +44,7 @@ REF_ATOL = 1e-15 * SCALE
 
 def scipy_closed_loop(loop, reference, n: int, seed: int, method: str = "RK45",
                       rtol: float = RK45_RTOL, atol=RK45_ATOL) -> dict[str, np.ndarray]:
-    """The loop of :mod:`smcdesign.sim.closedloop`, sample by sample, plant integrated by solve_ivp."""
+    """The loop of :mod:`smcdesign.sim.closedloop`, sample by sample, plant by solve_ivp."""
     plant, ctrl, ins, T = loop.plant, loop.controller, loop.instruments, loop.T
     tk = T * np.arange(n)
     ref = np.vstack(reference.evaluate(tk))

@@ -29,8 +29,10 @@ the gain-table grid::
 **Fallback.** Tables a file omits come from the bundled default (``smcdesign/data/
 default.toml``, the paper's rig), table by table — except that a file with its own
 ``[rig.plant]`` and no ``[nominal]`` tells the controller that plant (no hidden paper
-numbers), likewise ``[rig.friction]`` for ``[nominal.friction]``, and gets an empty
-``[uncertainty]`` box (the default box is in the ball screw's torque units).
+numbers), likewise ``[rig.friction]`` for ``[nominal.friction]``, gets an empty
+``[uncertainty]`` box (the default box is in the ball screw's torque units), and, without
+its own ``[controller]``, the default controller with velocity by first difference (the
+default Kalman tuning is in the ball screw's units too).
 
 **Strict.** Unknown tables and keys are a :class:`~smcdesign.errors.ConfigError` naming the
 file, the table and the key; numbers refuse booleans and strings, booleans refuse strings.
@@ -354,6 +356,11 @@ def _merge(user: Mapping[str, Any], default: Mapping[str, Any]) -> dict[str, Any
         out["nominal"] = copy.deepcopy(default["nominal"])
     for k in ("controller", "reference", "design", "analysis", "grid"):
         out[k] = user[k] if k in user else copy.deepcopy(default[k])
+    if (own_plant or own_friction) and "controller" not in user:
+        # the default's Kalman tuning is in the ball screw's units: first differences instead
+        out["controller"] = {k: v for k, v in out["controller"].items()
+                             if not k.startswith("kalman")}
+        out["controller"]["kalman"] = False
     if "uncertainty" in user:
         out["uncertainty"] = user["uncertainty"]
     else:

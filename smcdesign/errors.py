@@ -1,4 +1,8 @@
-"""Typed exceptions of smcdesign. The CLI turns each into one line on stderr and exit 2."""
+"""Typed exceptions of smcdesign.
+
+The CLI (:func:`smcdesign.cli.main`) turns each into one line on stderr: exit status 2 for
+bad input (every class here but :class:`SolverError`), 3 for a :class:`SolverError`.
+"""
 
 from __future__ import annotations
 

@@ -328,9 +328,12 @@ def test_dynamic_iteration_limit_is_not_a_success(presliding):
                in str(w.message) for w in rec)
     _check_covariance(r)  # the Jacobian information of the last iterate is still there
     assert r.to_dict()["success"] is False
-    # with 1 iteration the trajectory is still discontinuous: an error, as before
-    with pytest.raises(FloatingPointError, match=r"IPOPT failed \(Maximum_Iterations_Exceeded"):
-        DynamicFrictionFit(STATIC_TRUE, J, max_iter=1).fit(presliding)
+    # with 1 iteration the trajectory is still discontinuous: not a success, and it says so
+    # (the CLI refuses to write such a fit, see tests/test_cli.py)
+    with pytest.warns(IdentificationWarning, match="iteration limit"):
+        r1 = DynamicFrictionFit(STATIC_TRUE, J, max_iter=1).fit(presliding).result_
+    assert r1.success is False
+    assert "shooting gaps" in r1.message and "discontinuous" in r1.message
 
 
 # ---------------------------------------------------------------------------------------

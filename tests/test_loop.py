@@ -1,4 +1,5 @@
-"""Tests for smcdesign.sim.closedloop: instruments (quantization, seeded noise, delay, saturation), the
+"""Tests for smcdesign.sim.closedloop: instruments (quantization, seeded noise, delay,
+saturation), the
 compiled loop against a plain per-sample Python loop, an exact discrete-time recursion, and
 reproducibility."""
 

@@ -169,16 +169,16 @@ def test_default_substeps_rules(reduced, two_mass, mech_raw, testbed_raw):
     for model in (reduced, two_mass):
         n = default_substeps(model, T)
         assert (T / n) * rate <= 2.0 < (T / (n - 1)) * rate  # RK4 stability with margin
-    # without the sliding term: accuracy of the modes, h ρ <= 0.3, at least 4
+    # without the sliding term: accuracy of the modes, h ρ <= 0.3, at least MIN_SUBSTEPS = 6
     j = mech_raw["j_rot"] + (mech_raw["m1"] + mech_raw["m2"]) * mech_raw["lead"] ** 2
-    assert T * math.sqrt(p["sigma0"] / j) / 0.3 < 4
-    assert default_substeps(reduced, T, max_speed=0.0) == 4
+    assert T * math.sqrt(p["sigma0"] / j) / 0.3 < 6
+    assert default_substeps(reduced, T, max_speed=0.0) == 6
     # two-mass: the nut mode, |λ| ≈ 2π·1.93 kHz, needs ceil(T |λ| / 0.3) = 9
     assert default_substeps(two_mass, T, max_speed=0.0) == math.ceil(T * 2 * np.pi * 1929.5 / 0.3)
     # an explicit speed bound
     w = 100.0
     n = default_substeps(reduced, T, max_speed=w)
-    assert n == max(4, math.ceil(T * p["sigma0"] * w / p["fc_neg"] / 2.0))
+    assert n == max(6, math.ceil(T * p["sigma0"] * w / p["fc_neg"] / 2.0))
 
 
 def test_automatic_substeps_follow_the_input(reduced):
@@ -186,8 +186,8 @@ def test_automatic_substeps_follow_the_input(reduced):
     assert sim.substeps == default_substeps(reduced, T)  # actuator-limit value
     small = case_input("presliding", 200)
     r = sim.simulate(small)
-    assert r.substeps == 4 < sim.substeps
-    r_fixed = Simulator(reduced, T, 4).simulate(small)
+    assert r.substeps == 6 < sim.substeps
+    r_fixed = Simulator(reduced, T, 6).simulate(small)
     assert_allclose(r.x, r_fixed.x, rtol=0, atol=0)
     assert sim.simulate(case_input("saturated", 10)).substeps == sim.substeps
 

@@ -1,14 +1,46 @@
-"""Atomic file output: write to a temporary file beside the target, then rename."""
+"""File output helpers: atomic writes (temp file beside the target, then rename) and
+:func:`json_safe`, the one conversion of results to JSON-ready Python objects."""
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_csv", "atomic_savefig"]
+__all__ = [
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "atomic_write_csv",
+    "atomic_savefig",
+    "json_safe",
+]
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` as plain JSON-ready Python: what ``json.dumps(..., allow_nan=False)`` accepts.
+
+    * floats (Python or numpy) that are not finite → ``None`` (``null``);
+    * numpy scalars → the Python ``bool`` / ``int`` / ``float``; numpy arrays → nested lists;
+    * tuples and lists → lists; mappings → dicts with ``str`` keys;
+    * everything else (str, int, bool, None, other objects) is returned unchanged, so
+      ``json.dumps`` still rejects what has no JSON form.
+    """
+    if obj is None or isinstance(obj, (str, int)):  # bool is an int
+        return obj
+    if isinstance(obj, float):  # includes numpy.float64
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, Mapping):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    tolist = getattr(obj, "tolist", None)  # numpy arrays and scalars
+    if callable(tolist) and hasattr(obj, "dtype"):
+        return json_safe(tolist())
+    return obj
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

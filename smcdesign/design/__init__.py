@@ -32,9 +32,11 @@ from smcdesign.design.study import (
     StudyConfig,
     load_study,
     parameter_hash,
+    study_from_config,
 )
 
 __all__ = [
+    "study_from_config",
     "UncertaintySet",
     "GainBound",
     "switching_gain_bound",

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from smcdesign.analysis.loops import DiscreteLoop, discrete_loop
 from smcdesign.controllers.smc import SMCParams
 from smcdesign.design.bounds import _range
+from smcdesign.errors import SolverError
 from smcdesign.friction import as_friction_model
 from smcdesign.plants import PlantModel, two_mass_model
 
@@ -169,7 +170,7 @@ def _sdp_step(As: list[FloatArray], kappa: float, solver: str | None
             ("SCS", math.sqrt(kappa), {"max_iters": 20000, "eps": 1e-7}),
         ) if x in installed]
     if not attempts:
-        raise ValueError("no SDP solver available: install clarabel or scs")
+        raise SolverError("no SDP solver available: install clarabel or scs")
     status = "not solved"
     for used, kap, opts in attempts:
         P = cp.Variable((n, n), symmetric=True)
@@ -240,6 +241,12 @@ def robust_certificate(
         cvxpy solver (default CLARABEL, falling back to SCS).
     kappa, max_iter : float, int
         Condition bound of P per step, and the number of steps.
+
+    Raises
+    ------
+    SolverError
+        No SDP solver (clarabel, scs) is installed. A solver that fails on the problem
+        does not raise: the certificate is returned infeasible, naming the status.
     """
     import scipy.linalg
 

@@ -35,7 +35,7 @@ from typing import Any
 import casadi as ca
 
 from smcdesign import __version__
-from smcdesign._core.io import atomic_write_text
+from smcdesign._core.io import atomic_write_text, json_safe
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.design.gaintable import GAIN_COLUMNS, GainTable
 
@@ -46,6 +46,7 @@ __all__ = [
     "write_gain_table",
     "ControllerCode",
     "generate_controller_c",
+    "study_controller_c",
     "harness_source",
     "find_c_compiler",
     "compile_c",
@@ -89,19 +90,9 @@ def gain_table_csv(table: GainTable) -> str:
     return buf.getvalue()
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def gain_table_json(table: GainTable) -> str:
     """JSON text of :meth:`GainTable.to_dict` (non-finite numbers → null)."""
-    return json.dumps(_json_safe(table.to_dict()), indent=2, sort_keys=False) + "\n"
+    return json.dumps(json_safe(table.to_dict()), indent=2, sort_keys=False) + "\n"
 
 
 def _c_double(x: float) -> str:
@@ -249,6 +240,11 @@ class ControllerCode:
         """C files to compile for the harness program."""
         return [self.source] + ([self.harness] if self.harness else [])
 
+    def files(self) -> list[Path]:
+        """Every file written: source, header, metadata JSON and (if any) the harness."""
+        return [self.source, self.header, self.metadata] + (
+            [self.harness] if self.harness else [])
+
     def __repr__(self) -> str:
         return f"ControllerCode({self.name!r} in {str(self.directory)!r})"
 
@@ -375,8 +371,31 @@ def generate_controller_c(
         **(metadata or {}),
     }
     meta_path = atomic_write_text(out / f"{nm}.json",
-                                  json.dumps(_json_safe(meta), indent=2, default=str) + "\n")
+                                  json.dumps(json_safe(meta), indent=2, default=str) + "\n")
     return ControllerCode(out, nm, source, header, harness, meta_path, nx, nlog)
+
+
+def study_controller_c(
+    study: Any,
+    directory: str | os.PathLike[str],
+    *,
+    name: str | None = None,
+    with_main: bool = True,
+) -> ControllerCode:
+    """C code of the controller of a study's default design (``smcdesign codegen``).
+
+    The design point is :func:`smcdesign.design.design_point` at the study's
+    ``[analysis] payload_kg``; the metadata JSON also records the study name, its
+    parameter hash and the design point. See :func:`generate_controller_c`.
+    """
+    from smcdesign.design import design_point
+
+    pt = design_point(study, payload_kg=study.analysis.payload_kg)
+    return generate_controller_c(
+        pt.controller(), directory, name=name, with_main=with_main,
+        metadata={"study": study.name, "parameter_sha256": study.parameter_hash(),
+                  "design_point": pt.to_dict()},
+    )
 
 
 def find_c_compiler() -> str | None:

@@ -5,6 +5,7 @@ Covariance, bootstrap and jackknife helpers are in :mod:`smcdesign.identificatio
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -18,11 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign import __version__
-from smcdesign._core.io import atomic_savefig, atomic_write_text
-from smcdesign.errors import DataError
+from smcdesign._core.io import atomic_savefig, atomic_write_text, json_safe
+from smcdesign.errors import DataError, SolverError
 
 __all__ = [
     "IdentificationWarning",
+    "FitSolverError",
+    "missing_file",
     "pick_solver",
     "write_json",
     "read_fit_json",
@@ -39,6 +42,22 @@ VERSION = __version__
 
 class IdentificationWarning(UserWarning):
     """A fit succeeded but something deserves attention (ill-conditioning, edge of grid...)."""
+
+
+class FitSolverError(SolverError, FloatingPointError):
+    """The solver of a fit (IPOPT, cvxpy) failed: a :class:`~smcdesign.errors.SolverError`.
+
+    Also a ``FloatingPointError``, which these fits raised before ``SolverError`` existed.
+    """
+
+
+def missing_file(path: str | os.PathLike[str], what: str) -> FileNotFoundError:
+    """``FileNotFoundError`` with ``filename`` and ``strerror`` set (``no such <what> file``).
+
+    ``str()`` of it is ``[Errno 2] no such <what> file: '<path>'``; the CLI prints
+    ``<path>: no such <what> file``.
+    """
+    return FileNotFoundError(errno.ENOENT, f"no such {what} file", str(path))
 
 
 def pick_solver(preferred: str | None = None) -> str:
@@ -60,7 +79,7 @@ def pick_solver(preferred: str | None = None) -> str:
     for name in ("CLARABEL", "ECOS", "OSQP", "SCS"):
         if name in installed:
             return name
-    raise ValueError(f"no suitable cvxpy solver installed (have: {', '.join(installed)})")
+    raise SolverError(f"no suitable cvxpy solver installed (have: {', '.join(installed)})")
 
 
 def fit_metrics(y: FloatArray, residuals: FloatArray) -> dict[str, float]:
@@ -75,22 +94,9 @@ def fit_metrics(y: FloatArray, residuals: FloatArray) -> dict[str, float]:
     }
 
 
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    return obj
-
-
 def write_json(path: str | Path, payload: Mapping[str, Any]) -> Path:
     """Write a fit dict as JSON atomically (non-finite numbers become ``null``)."""
-    text = json.dumps(_clean(payload), indent=2, allow_nan=False)
+    text = json.dumps(json_safe(payload), indent=2, allow_nan=False)
     return atomic_write_text(path, text + "\n")
 
 
@@ -98,7 +104,7 @@ def read_fit_json(path: str | Path, kinds: tuple[str, ...]) -> dict[str, Any]:
     """Read a fit JSON file and check its ``kind`` is one of ``kinds``."""
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f"{p}: no such fit file")
+        raise missing_file(p, "fit")
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:

@@ -17,14 +17,17 @@
 from __future__ import annotations
 
 import inspect
+import io
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from smcdesign._core.io import atomic_write_bytes
 from smcdesign._core.validate import real
 from smcdesign.identification.data import MeasuredData, as_measured
 
@@ -223,6 +226,9 @@ class FitResult:
         stderr: Mapping[str, float]
         residuals: FloatArray
 
+        def save(self, path: str | Path) -> Path: ...
+        def plot(self, path: str | Path | None = None) -> Any: ...
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "success", bool(self.success))
         object.__setattr__(self, "message", str(self.message))
@@ -241,6 +247,41 @@ class FitResult:
     def param_names(self) -> tuple[str, ...]:
         """Names of the estimated parameters: the keys of ``stderr``, in order."""
         return tuple(self.stderr)
+
+    def save_with_plot(
+        self, path: str | Path, plot: str | Path | None = None,
+        *, dpi: int = 110,
+    ) -> tuple[Path, Path | None]:
+        """Write the fit JSON (:meth:`save`) to ``path`` and, if given, :meth:`plot` to ``plot``.
+
+        The plot is rendered first (format from the suffix of ``plot``: png, pdf, svg ...),
+        so a plotting failure writes nothing; both files are written atomically.
+
+        Returns
+        -------
+        (Path, Path or None)
+            The JSON file and the plot file.
+
+        Raises
+        ------
+        ValueError
+            ``plot`` has no suffix or one matplotlib cannot write (message names the file).
+        """
+        image = None
+        if plot is not None:
+            fmt = Path(plot).suffix.lstrip(".").lower()
+            if not fmt:
+                raise ValueError(f"{plot}: a plot file needs a suffix such as .png or .pdf")
+            buf = io.BytesIO()
+            try:
+                self.plot().savefig(buf, format=fmt, dpi=dpi)
+            except ValueError as exc:
+                raise ValueError(f"{plot}: {exc}") from None
+            image = buf.getvalue()
+        out = self.save(path)
+        if plot is None or image is None:
+            return out, None
+        return out, atomic_write_bytes(plot, image)
 
     def _status_dict(self) -> dict[str, Any]:
         """The ``success``, ``message`` and ``covariance`` entries of the fit JSON.

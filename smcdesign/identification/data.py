@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.io import atomic_write_bytes, atomic_write_csv
 from smcdesign.errors import DataError
+from smcdesign.identification._common import missing_file
 
 __all__ = [
     "MeasuredData",
@@ -331,11 +332,12 @@ def load_data(
         Unknown format, unreadable file, missing column (listing the available ones),
         non-numeric cell, ragged rows / vectors of different lengths, NaN or inf (with row).
     FileNotFoundError
-        If ``path`` does not exist.
+        If ``path`` does not exist (``filename`` is the path, ``strerror``
+        ``no such data file``).
     """
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f"{p}: no such data file")
+        raise missing_file(p, "data")
     if p.is_dir():
         raise DataError(f"{p}: is a directory, not a data file")
     if not columns:

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import butter, sosfiltfilt
 
-from smcdesign.errors import DataError
+from smcdesign.errors import DataError, FitError
 from smcdesign.identification._common import (
     VERSION,
     fit_metrics,
@@ -288,7 +288,7 @@ class DriveFit(Estimator):
         fs = 1.0 / T
         cutoff = self.cutoff_hz if self.cutoff_hz is not None else min(fs / 20.0, 50.0)
         if cutoff >= 0.5 * fs:
-            raise ValueError(
+            raise FitError(
                 f"cutoff_hz={cutoff:g} must be below the Nyquist frequency {0.5 * fs:g} Hz"
             )
         theta = md["position"]

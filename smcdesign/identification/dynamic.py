@@ -40,10 +40,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
-from smcdesign.errors import DataError
+from smcdesign.errors import DataError, FitError
 from smcdesign.friction.lugre import PARAM_VECTOR_ORDER, LuGreParams, lugre_rhs
 from smcdesign.identification._common import (
     VERSION,
+    FitSolverError,
     fit_metrics,
     new_figure,
     save_or_return,
@@ -479,7 +480,7 @@ class DynamicFrictionFit(Estimator):
             base[k] = float(v)
         start = {k: base[k] for k in free}
         if any(not (math.isfinite(v) and v > 0) for v in start.values()):
-            raise ValueError(f"initial values of free parameters must be > 0, got {start}")
+            raise FitError(f"initial values of free parameters must be > 0, got {start}")
         p_base = np.array([base[k] for k in PARAM_VECTOR_ORDER])
         # tie negative-side entries of a symmetric map to the positive ones
         tied = not static.asymmetric
@@ -620,12 +621,15 @@ class DynamicFrictionFit(Estimator):
                             f"shooting gaps {gviol:.1e} < 1e-6"
                             f"{', objective flat over 5 iterations' if stalled else ''})")
         else:
-            if status != "Maximum_Iterations_Exceeded" or gviol > 1e-6:
-                raise FloatingPointError(f"dynamic fit: IPOPT failed ({status})")
+            if status != "Maximum_Iterations_Exceeded":
+                raise FitSolverError(f"dynamic fit: IPOPT failed ({status})")
             warn(f"dynamic fit: IPOPT stopped at the iteration limit ({self.max_iter})")
             success = False
             message = (f"not converged: IPOPT stopped at the iteration limit max_iter="
                        f"{self.max_iter} ({status}); the estimate is its last iterate")
+            if gviol > 1e-6:
+                message += (f", whose shooting gaps ({gviol:.1e} > 1e-6) leave the fitted "
+                            "trajectory discontinuous")
         xi_opt = wopt[:nf]
         if np.any(np.abs(xi_opt) > 7.9):
             warn("dynamic fit: a parameter hit its search bound (1/3000 … 3000 × guess)")

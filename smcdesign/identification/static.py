@@ -37,6 +37,7 @@ from smcdesign.errors import DataError
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification._common import (
     VERSION,
+    FitSolverError,
     fit_metrics,
     new_figure,
     pick_solver,
@@ -451,7 +452,8 @@ class _SideProblem:
         The problem is built with constant data: it is solved once per fit stage, and
         compiling a DPP version (``cp.Parameter`` design matrix) of the n-residual Huber
         problem costs far more (seconds at n = 5000) than building it afresh (≈ 0.1 s).
-        Raises ``FloatingPointError`` for any other status.
+        Raises :class:`~smcdesign.errors.SolverError` (also a ``FloatingPointError``) for
+        any other status.
         """
         import cvxpy as cp
 
@@ -471,7 +473,7 @@ class _SideProblem:
         prob = cp.Problem(cp.Minimize(obj))
         prob.solve(solver=self.solver)
         if theta.value is None or prob.status not in _ACCEPTED_STATUS:
-            raise FloatingPointError(
+            raise FitSolverError(
                 f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({prob.status})"
             )
         th = np.maximum(np.asarray(theta.value, float), 0.0) / norms * self.scale

@@ -150,6 +150,7 @@ def from_statespace(
     null = vt[-1] if sv[-1] <= 1e-9 * max(1.0, float(sv[0])) else np.zeros(n)
     cm = float(C[measured_output] @ null)
     rest = null / cm if abs(cm) > 0 else np.zeros(n)
+    rest[np.abs(rest) < 1e-6 * max(1.0, float(np.max(np.abs(rest))))] = 0.0  # SVD round-off
     states = tuple(str(s) for s in sys.state_labels)
     Ad, Bd, Cm = ca.DM(A), ca.DM(B), ca.DM(C[measured_output : measured_output + 1])
 

@@ -11,15 +11,18 @@ from smcdesign.rig.experiments import (
 )
 from smcdesign.rig.identify import (
     IdentifiedModel,
+    identify_rig,
     identify_testbed,
 )
 from smcdesign.rig.testbed import (
     ControllerDesign,
+    Rig,
     Testbed,
     default_testbed_path,
 )
 
 __all__ = [
+    "Rig",
     "Testbed",
     "ControllerDesign",
     "default_testbed_path",
@@ -32,4 +35,5 @@ __all__ = [
     "output_filters",
     "IdentifiedModel",
     "identify_testbed",
+    "identify_rig",
 ]

@@ -10,13 +10,14 @@ used to generate the data, as a rig would.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.rig.testbed import Testbed
 
-__all__ = ["IdentifiedModel", "identify_testbed"]
+__all__ = ["IdentifiedModel", "identify_testbed", "identify_rig"]
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,11 @@ def identify_testbed(
     torque_noise_std: float = 2e-3,
     sweep_bandwidth_hz: float = 50.0,
 ) -> IdentifiedModel:
-    """Run the virtual experiments on ``tb`` and identify friction and inertia.
+    """Run the virtual experiments on the paper's testbed and identify friction and inertia.
+
+    :func:`identify_rig` with the testbed's true plant, sample time and instruments, a sweep
+    of 0.005–1.5 rad/s of screw speed (4 µm/s – 1.2 mm/s of slide) and 2 mN·m of torque
+    noise.
 
     Parameters
     ----------
@@ -82,6 +87,61 @@ def identify_testbed(
     -------
     IdentifiedModel
     """
+    return identify_rig(tb.true_plant(), tb.T, tb.instruments, speeds=(0.005, 1.5),
+                        seed=seed, force_noise_std=torque_noise_std,
+                        sweep_bandwidth_hz=sweep_bandwidth_hz)
+
+
+def identify_rig(
+    plant: Any,
+    T: float,
+    instruments: Any,
+    *,
+    speeds: tuple[float, float],
+    n_speeds: int = 10,
+    seed: int = 11,
+    force_noise_std: float = 0.0,
+    sweep_bandwidth_hz: float = 50.0,
+    trajectory_duration: float = 3.0,
+    presliding_hold: float = 0.1,
+    presliding_ramp: float = 0.6,
+    dynamic_options: Mapping[str, Any] | None = None,
+) -> IdentifiedModel:
+    """Measure → identify on any rig: the three virtual experiments, then the three fits.
+
+    A constant-velocity PI sweep (static map, both directions), a closed-loop PD trajectory
+    (drive inertia) and open-loop presliding steps (σ0, σ1 of a LuGre model) on ``plant``
+    through ``instruments``. The truth only generates the data, as a rig would; what is
+    fitted is the LuGre family whatever friction the plant really has.
+
+    Parameters
+    ----------
+    plant : PlantModel
+        The rig's true plant.
+    T : float
+        Sample period [s].
+    instruments : Instruments
+        The rig's instruments (quantization and noise of the position measurement).
+    speeds : (float, float)
+        Lowest and highest drive speed of the sweep [drive units/s] (e.g. rad/s, m/s).
+    n_speeds : int
+        Speeds per direction (log-spaced).
+    seed : int
+        Seed of the measurement noise (the experiments use seed, seed+1, seed+2).
+    force_noise_std : float
+        Noise on the recorded drive force or torque [N or N·m] (current sensing).
+    sweep_bandwidth_hz : float
+        Velocity-loop bandwidth of the sweep [Hz].
+    trajectory_duration : float
+        Length of the inertia experiment [s].
+    presliding_hold, presliding_ramp : float
+        Hold time of each torque level and length of the triangular ramp of the presliding
+        experiment [s] (the dynamic fit's cost grows with the number of samples).
+    dynamic_options : mapping, optional
+        Options of :class:`~smcdesign.identification.DynamicFrictionFit` (``max_iter``,
+        ``tol``, ``shooting_interval``, ...). Whether that fit converged is in
+        ``dynamic_fit["success"]`` and ``["message"]`` of the result.
+    """
     from smcdesign.identification import DriveFit, DynamicFrictionFit, StaticFrictionFit
     from smcdesign.rig.experiments import (
         Instrument,
@@ -91,25 +151,25 @@ def identify_testbed(
         sweep_velocities,
     )
 
-    plant = tb.true_plant()
-    q, noise = tb.instruments.quantization, tb.instruments.noise_std
+    q, noise = instruments.quantization, instruments.noise_std
 
     def inst(k: int, torque: bool) -> Any:
         return Instrument(quantization=q, noise_std=noise,
-                          torque_noise_std=torque_noise_std if torque else 0.0, seed=seed + k)
+                          torque_noise_std=force_noise_std if torque else 0.0, seed=seed + k)
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sweep = constant_velocity_sweep(plant, tb.T, inst(0, True),
-                                        sweep_velocities(0.005, 1.5, 10),
+        sweep = constant_velocity_sweep(plant, T, inst(0, True),
+                                        sweep_velocities(speeds[0], speeds[1], n_speeds),
                                         bandwidth_hz=sweep_bandwidth_hz)
         static = StaticFrictionFit(asymmetric=True, robust=True).fit(sweep)
-        traj = closed_loop_trajectory(plant, tb.T, inst(2, True), duration=3.0)
+        traj = closed_loop_trajectory(plant, T, inst(2, True), duration=trajectory_duration)
         drive = DriveFit().fit(traj)
         inertia = float(drive.params_["inertia"])
-        pre = presliding_experiment(plant, tb.T, inst(1, False))
-        dyn = DynamicFrictionFit(static.params_, inertia,
-                                 static_stderr=static.stderr_).fit(pre)
+        pre = presliding_experiment(plant, T, inst(1, False), hold=presliding_hold,
+                                    ramp_time=presliding_ramp)
+        dyn = DynamicFrictionFit(static.params_, inertia, static_stderr=static.stderr_,
+                                 **dict(dynamic_options or {})).fit(pre)
     msgs = tuple(str(w.message) for w in caught)
     return IdentifiedModel(
         friction=dyn.params_,

@@ -9,7 +9,9 @@ Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
 
 * accuracy of the oscillatory modes, h·ρ <= 0.3 with ρ the largest eigenvalue modulus at
   rest (presliding pole pair ≈ 670 rad/s for the reduced model, nut mode ≈ 1.2e4 rad/s for
-  the two-mass model); at least 4;
+  the two-mass model); at least :data:`MIN_SUBSTEPS` = 6 (with 4, a flexible
+  linear-motor stage at 10 kHz drifted 0.13 nm in 0.1 s of sliding against Radau; 6 gives
+  0.027 nm, ``tests/test_plants_generic.py``);
 * stability of the sliding bristle mode, whose rate σ0|ω|/g(ω) grows with the speed:
   h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to 2.785), ω_max the steady speed at the largest
   torque. :func:`default_substeps` uses the actuator limit (K_u·u_max = 1 N·m: 245 rad/s,
@@ -90,6 +92,9 @@ _OSC_HRHO = 0.3
 #: Stability target for the bristle mode while sliding: h·λ_slide <= 2.0 (margin to 2.785).
 _SLIDE_HLAMBDA = 2.0
 
+#: Smallest default number of substeps per sample (see the module docstring).
+MIN_SUBSTEPS = 6
+
 #: Upper bound on the default number of substeps (degenerate friction sets, e.g. Fc = 0).
 _MAX_DEFAULT_SUBSTEPS = 4096
 
@@ -127,7 +132,7 @@ def _oscillatory_rate(model: PlantModel) -> float:
 
 def _substeps_rule(model: PlantModel, T: float, rho: float, w_pos: float, w_neg: float) -> int:
     """The two rules of :func:`default_substeps` for top speeds ``w_pos``, ``w_neg`` [rad/s]."""
-    n = max(4, int(math.ceil(T * rho / _OSC_HRHO)))
+    n = max(MIN_SUBSTEPS, int(math.ceil(T * rho / _OSC_HRHO)))
     speeds = np.array([w for w in (w_pos, -w_neg) if math.isfinite(w) and w != 0.0])
     if speeds.size:
         rate = float(np.max(sliding_bristle_rate(model, speeds)))
@@ -157,7 +162,7 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
       (an experiment that knows its speed range). Without viscous friction the speed is
       unbounded and only the run-time check of :func:`check_substeps` remains;
 
-    and n >= 4. The result is capped at 4096.
+    and n >= :data:`MIN_SUBSTEPS`. The result is capped at 4096.
     """
     T = _check_period(T)
     if max_speed is None:

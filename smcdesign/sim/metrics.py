@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as sps
 
+from smcdesign._core.io import json_safe
 from smcdesign._core.validate import positive, real
 
 __all__ = [
@@ -533,10 +534,6 @@ def _finite_or_nan(owner: str, name: str, value: object, unit: str) -> float:
     return out
 
 
-def _json_float(x: float) -> float | None:
-    return None if math.isnan(x) else float(x)
-
-
 @dataclass(frozen=True)
 class GainStatistics:
     """Summary of a switching-gain history.
@@ -694,7 +691,7 @@ class TrackingMetrics:
 
     def to_dict(self) -> dict[str, float | None]:
         """Plain floats keyed by field name, NaN mapped to ``None`` (JSON-safe)."""
-        return {f.name: _json_float(getattr(self, f.name)) for f in fields(self)}
+        return {f.name: json_safe(float(getattr(self, f.name))) for f in fields(self)}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TrackingMetrics:

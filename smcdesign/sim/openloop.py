@@ -76,7 +76,7 @@ class Simulator:
     >>> sim = Simulator(reduced_order_model(friction=fp))
     >>> r = sim.simulate(np.full(100, 0.01))
     >>> r.t.shape, r.x.shape, r.substeps
-    ((101,), (101, 3), 4)
+    ((101,), (101, 3), 6)
     """
 
     def __init__(

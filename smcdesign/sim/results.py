@@ -54,6 +54,16 @@ class SimResult:
     signals: dict[str, FloatArray] = field(default_factory=dict)
     substeps: int | None = None
 
+    @property
+    def position(self) -> FloatArray:
+        """Measured body's true position [m] at the samples (alias of ``slide_position``)."""
+        return self.slide_position
+
+    @property
+    def time(self) -> FloatArray:
+        """Sample times [s] (python-control's name for ``t``)."""
+        return self.t
+
     def state(self, name: str) -> FloatArray:
         """State trajectory by name."""
         if name not in self.states:

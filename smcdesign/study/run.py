@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from smcdesign import __version__
-from smcdesign._core.io import atomic_savefig, atomic_write_text
+from smcdesign._core.io import atomic_savefig, atomic_write_text, json_safe
 from smcdesign.rig.testbed import Testbed
 from smcdesign.sim import SimResult
 from smcdesign.sim.metrics import tracking_metrics
@@ -314,7 +314,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         for name, doc in (("static", ident.static_fit), ("drive", ident.drive_fit),
                           ("dynamic", ident.dynamic_fit)):
             atomic_write_text(out / "identification" / f"{name}_fit.json",
-                              json.dumps(doc, indent=2, default=_js) + "\n")
+                              json.dumps(json_safe(doc), indent=2) + "\n")
         result.extra["identification"] = {
             "warnings": list(ident.warnings),
         }
@@ -419,7 +419,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         "1 µm, 2 Hz sine: tracking error"), "comparison_sine_error.png")
 
     metrics_doc = result.to_dict()
-    atomic_write_text(out / "metrics.json", json.dumps(metrics_doc, indent=2, default=_js) + "\n")
+    atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics_doc), indent=2) + "\n")
     atomic_write_text(out / "report.md", _report(result, tb, fig_paths))
     return result
 
@@ -438,14 +438,6 @@ PAPER_FIGURES = {
     "smc2x_sine_1um_2hz_track": "Text of Sec. 4 (conventional, K doubled)",
     "smc2x_sine_1um_2hz_volts": "Text of Sec. 4 (conventional, K doubled)",
 }
-
-
-def _js(x: Any) -> Any:
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(type(x).__name__)
 
 
 def _fmt(x: Any, nd: int = 1) -> str:
