@@ -16,7 +16,7 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/smcdesign reproduce --out reports/paper
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 -m "not slow" tests
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 -m "not slow" --doctest-modules smcdesign tests
 
 test-slow: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -m slow tests

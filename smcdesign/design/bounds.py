@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign._core.validate import real
-from smcdesign.friction import LuGreParams, StribeckSide, as_friction_model, steady_state_map
+from smcdesign.friction import StribeckSide, as_friction_model, steady_state_map
 from smcdesign.sim.references import Reference
 
 __all__ = [
@@ -87,17 +87,18 @@ class UncertaintySet:
             clean[k] = _range(k, v, "torque units")
         object.__setattr__(self, "friction", clean)
 
-    def range_of(self, name: str, nominal: LuGreParams) -> tuple[float, float]:
-        """Range of a LuGre field (the nominal value if not uncertain)."""
+    def range_of(self, name: str, nominal: Any) -> tuple[float, float]:
+        """Range of a friction field (the nominal value if not uncertain): ``sigma0`` is the
+        model's small-motion stiffness, the static fields its steady-state map's sides."""
         if name in self.friction:
             return self.friction[name]
-        val = {
-            "fc_neg": nominal.fc_negative,
-            "fs_neg": nominal.fs_negative,
-            "vs_neg": nominal.vs_negative,
-            "sigma2_neg": nominal.sigma2_negative,
-        }.get(name, getattr(nominal, name, None))
-        return float(val), float(val)  # type: ignore[arg-type]
+        fm = as_friction_model(nominal)
+        if name == "sigma0":
+            return fm.stiffness(), fm.stiffness()
+        nom, _ = _nominal_static(fm)
+        if name not in nom:
+            raise ValueError(f"no uncertainty field {name!r} in {sorted(nom)} or sigma0")
+        return float(nom[name]), float(nom[name])
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict."""

@@ -24,7 +24,7 @@ from smcdesign.rig.experiments import (
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
                    fc_neg=0.021, fs_neg=0.028)
 T = 2e-4
-DATA = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+DATA = Path(__file__).resolve().parents[2] / "smcdesign" / "data"
 
 
 def test_instrument_validation_and_quantization():

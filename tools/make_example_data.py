@@ -1,6 +1,7 @@
 """Make the small example data sets of ``smcdesign/data`` from known parameters.
 
-Run ``python -m smcdesign.data.make_example_data`` (or this file). It writes, beside itself:
+Run ``python tools/make_example_data.py`` (a developer script, not in the wheel). It writes
+into ``smcdesign/data/``:
 
 * ``example_static_map.csv`` — friction-velocity map from a virtual constant-velocity PI
   sweep (columns ``velocity_rad_s``, ``torque_Nm``; 12 speeds per side, 5 mm/s … 4 µm/s on
@@ -50,7 +51,7 @@ SAMPLE_TIME = 2e-4
 #: Interferometer on the slide and torque-record noise.
 INSTRUMENT = Instrument(quantization=632.8e-9 / 512, noise_std=1e-9, torque_noise_std=2e-3)
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
 
 
 def make_all(folder: str | Path = HERE) -> dict[str, Path]:

@@ -17,7 +17,7 @@ from smcdesign._core.io import json_safe
 from smcdesign.cli import EXIT_STATUS, build_parser, main
 from smcdesign.errors import ConfigError, DataError, SolverError
 
-DATA = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+DATA = Path(__file__).resolve().parents[2] / "smcdesign" / "data"
 STATIC = DATA / "example_static_map.csv"
 S_ARGS = ["--velocity-col", "velocity_rad_s", "--force-col", "torque_Nm"]
 

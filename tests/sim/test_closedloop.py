@@ -1,7 +1,6 @@
 """Tests for smcdesign.sim.closedloop: instruments (quantization, seeded noise, delay,
-saturation), the
-compiled loop against a plain per-sample Python loop, an exact discrete-time recursion, and
-reproducibility."""
+saturation), the compiled loop against a plain per-sample Python loop, an exact discrete-time
+recursion, and reproducibility."""
 
 from __future__ import annotations
 

@@ -46,7 +46,7 @@ def test_bundled_config_loads(tb, cfg):
 
 def test_former_testbed_file_still_loads_the_same_rig(tb):
     """tests/data/legacy_testbed.toml is the former bundled testbed.toml (same numbers)."""
-    old = tbmod.Testbed.load(Path(__file__).parent / "data" / "legacy_testbed.toml")
+    old = tbmod.Testbed.load(Path(__file__).resolve().parents[1] / "data" / "legacy_testbed.toml")
     assert old == tb
 
 

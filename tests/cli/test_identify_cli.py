@@ -12,7 +12,7 @@ import pytest
 
 from smcdesign.cli import main
 
-DATA = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+DATA = Path(__file__).resolve().parents[2] / "smcdesign" / "data"
 STATIC = DATA / "example_static_map.csv"
 PRESLIDING = DATA / "example_presliding.npz"
 DRIVE = DATA / "example_drive.mat"

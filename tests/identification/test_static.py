@@ -239,7 +239,7 @@ def test_robust_fit_of_10000_points_is_fast_and_robust():
 def test_bootstrap_discards_unresolved_resamples_and_is_robust(tmp_path):
     from smcdesign.identification import load_data
 
-    data = load_data(Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+    data = load_data(Path(__file__).resolve().parents[2] / "smcdesign" / "data"
                      / "example_static_map.csv",
                      {"velocity": "velocity_rad_s", "force": "torque_Nm"})
     jac = StaticFrictionFit(asymmetric=True).fit(data).stderr_
@@ -271,7 +271,7 @@ def test_robust_fit_with_exactly_repeated_rows():
     # distinct non-zero residuals
     from smcdesign.identification import load_data
 
-    data = load_data(Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+    data = load_data(Path(__file__).resolve().parents[2] / "smcdesign" / "data"
                      / "example_static_map.csv",
                      {"velocity": "velocity_rad_s", "force": "torque_Nm"})
     pos = [0, 0, 1, 3, 3, 3, 5, 6, 8, 8, 10, 11]

@@ -45,7 +45,7 @@ def point(study):
 # ---------------------------------------------------------------------------------------
 # configuration
 # ---------------------------------------------------------------------------------------
-LEGACY_STUDY = Path(__file__).parent / "data" / "legacy_study.toml"
+LEGACY_STUDY = Path(__file__).resolve().parents[1] / "data" / "legacy_study.toml"
 
 
 def test_default_study_matches_the_testbed_numbers(study, testbed_raw):

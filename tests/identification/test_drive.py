@@ -135,7 +135,7 @@ def test_bundled_example_drive_within_3_sigma():
 
     from smcdesign.identification import load_data
 
-    data_dir = Path(__file__).resolve().parents[1] / "smcdesign" / "data"
+    data_dir = Path(__file__).resolve().parents[2] / "smcdesign" / "data"
     truth = json.loads((data_dir / "example_truth.json").read_text())["drive_truth"]
     data = load_data(data_dir / "example_drive.mat",
                      {"time": "t", "position": "theta", "force": "torque"})
