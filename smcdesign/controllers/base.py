@@ -53,6 +53,25 @@ def check_gain(name: str, value: float, unit: str, *, minimum: float = 0.0,
 check_choice_int = integer_choice
 
 
+def friction_option(friction: Any) -> Any:
+    """A controller's friction option as a :class:`~smcdesign.friction.FrictionModel` (or
+    ``None``): models, parameter objects of registered models and config tables are accepted;
+    anything else is a ``ValueError`` naming ``friction``."""
+    if friction is None:
+        return None
+    from smcdesign.friction import as_friction_model
+
+    try:
+        return as_friction_model(friction)
+    except TypeError:
+        raise ValueError(
+            "friction must be a friction model, its parameters or None, got "
+            f"{type(friction).__name__}"
+        ) from None
+    except ValueError as exc:
+        raise ValueError(f"friction: {exc}") from None
+
+
 class DiscreteController(ABC):
     """A sampled controller with explicit state (see module docstring).
 

@@ -21,9 +21,9 @@ from smcdesign.controllers.base import (
     DiscreteController,
     Option,
     check_gain,
+    friction_option,
 )
 from smcdesign.controllers.frontends import FirstDifference, FrictionObserver
-from smcdesign.friction import as_friction_model
 
 __all__ = ["PIDParams", "PIDController", "PID_KIND"]
 
@@ -74,16 +74,7 @@ class PIDParams:
         check_gain("T", self.T, "s")
         check_gain("k_u", self.k_u, "N·m/V")
         check_gain("lead", self.lead, "m/rad")
-        if self.friction is not None:
-            try:
-                object.__setattr__(self, "friction", as_friction_model(self.friction))
-            except TypeError:
-                raise ValueError(
-                    "friction must be a friction model, its parameters or None, got "
-                    f"{type(self.friction).__name__}"
-                ) from None
-            except ValueError as exc:
-                raise ValueError(f"friction: {exc}") from None
+        object.__setattr__(self, "friction", friction_option(self.friction))
 
 
 class PIDController(DiscreteController):

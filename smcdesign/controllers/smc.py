@@ -56,6 +56,7 @@ from smcdesign.controllers.base import (
     Option,
     check_choice_int,
     check_gain,
+    friction_option,
 )
 from smcdesign.controllers.frontends import (
     FirstDifference,
@@ -65,7 +66,7 @@ from smcdesign.controllers.frontends import (
     MotionFrontEnd,
     design_kalman,
 )
-from smcdesign.friction import FrictionModel, as_friction_model
+from smcdesign.friction import FrictionModel
 
 __all__ = [
     "SMCParams",
@@ -177,16 +178,7 @@ class SMCParams:
                 raise ValueError(
                     f"kalman.T={self.kalman.T!r} s differs from the controller T={self.T!r} s"
                 )
-        if self.friction is not None:
-            try:
-                object.__setattr__(self, "friction", as_friction_model(self.friction))
-            except TypeError:
-                raise ValueError(
-                    "friction must be a friction model, its parameters or None, got "
-                    f"{type(self.friction).__name__}"
-                ) from None
-            except ValueError as exc:
-                raise ValueError(f"friction: {exc}") from None
+        object.__setattr__(self, "friction", friction_option(self.friction))
 
     @property
     def friction_model(self) -> FrictionModel | None:

@@ -13,14 +13,13 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, cast
 
 import numpy as np
 
-from smcdesign.design.bounds import _FRICTION_FIELDS, UncertaintySet, _finite, _range
+from smcdesign.design.bounds import _FRICTION_FIELDS, UncertaintySet, _range
 from smcdesign.errors import ConfigError
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.plants.ballscrew import BallScrewParams
@@ -157,73 +156,6 @@ def parameter_hash(mech: BallScrewParams, true: LuGreParams, nominal: LuGreParam
         sort_keys=True, separators=(",", ":"),
     )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
-
-
-class _Table:
-    """Reads one TOML table and names the file/table/key in every error."""
-
-    def __init__(self, src: str, name: str, data: Any):
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{src}: [{name}] must be a table, got {type(data).__name__}")
-        self.src, self.name, self.data = src, name, dict(data)
-        self.used: set[str] = set()
-
-    def where(self, key: str) -> str:
-        return f"{self.src}: [{self.name}] {key}"
-
-    def get(self, key: str, default: Any = None) -> Any:
-        self.used.add(key)
-        return self.data.get(key, default)
-
-    def number(self, key: str, default: float | None, unit: str, *, positive: bool = False,
-               nonneg: bool = False) -> float:
-        val = self.get(key, default)
-        if val is None:
-            raise ConfigError(f"{self.where(key)}: missing (a number [{unit}])")
-        try:
-            return _finite(key, val, unit, positive=positive, nonneg=nonneg)
-        except ValueError as exc:
-            raise ConfigError(f"{self.where(key)}: {exc}") from None
-
-    def numbers(self, key: str, default: Sequence[float], unit: str, *,
-                positive: bool = False, nonneg: bool = False) -> tuple[float, ...]:
-        val = self.get(key, list(default))
-        if not isinstance(val, list) or not val:
-            raise ConfigError(f"{self.where(key)}: must be a non-empty list of numbers "
-                              f"[{unit}], got {val!r}")
-        try:
-            return tuple(_finite(f"{key}[{i}]", v, unit, positive=positive, nonneg=nonneg)
-                         for i, v in enumerate(val))
-        except ValueError as exc:
-            raise ConfigError(f"{self.where(key)}: {exc}") from None
-
-    def choice(self, key: str, default: str, options: Sequence[str]) -> str:
-        val = self.get(key, default)
-        if val not in options:
-            raise ConfigError(f"{self.where(key)}: must be one of {list(options)}, got {val!r}")
-        return str(val)
-
-    def boolean(self, key: str, default: bool) -> bool:
-        val = self.get(key, default)
-        if not isinstance(val, bool):
-            raise ConfigError(f"{self.where(key)}: must be true or false, got {val!r}")
-        return val
-
-    def finish(self) -> None:
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise ConfigError(f"{self.src}: [{self.name}] unknown key(s): {', '.join(extra)}")
-
-
-def _obj(src: str, name: str, data: Any, factory: Any) -> Any:
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{src}: [{name}] must be a table, got {type(data).__name__}")
-    try:
-        return factory(data)
-    except ConfigError:
-        raise
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{src}: [{name}] {exc}") from None
 
 
 def load_study(path: str | Path | None = None) -> StudyConfig:
