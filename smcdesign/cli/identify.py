@@ -104,7 +104,7 @@ def _cmd_static(args: argparse.Namespace) -> int:
         args.data, {"velocity": args.velocity_col, "force": args.force_col}, scale=scale
     )
     fit = StaticFrictionFit(asymmetric=args.asymmetric, robust=args.robust).fit(data)
-    r = fit.result_
+    r: Any = fit.result_
     p = r.params
     return _finish(r, args, f"static fit of {r.n} points: Fc={p.fc:.6g} Fs={p.fs:.6g} "
                             f"vs={p.vs:.6g} sigma2={p.sigma2:.6g}, RMSE {r.rmse:.3g}, "
@@ -128,7 +128,7 @@ def _cmd_dynamic(args: argparse.Namespace) -> int:
     fit = DynamicFrictionFit(
         static, inertia, static_stderr=stderr, verbose=args.verbose
     ).fit(data)
-    r = fit.result_
+    r: Any = fit.result_
     if not r.success:  # nothing is written for a fit that did not converge
         from smcdesign.errors import SolverError
 
@@ -150,7 +150,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         scale=scale,
     )
     fit = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric").fit(data)
-    r = fit.result_
+    r: Any = fit.result_
     p = r.params
     return _finish(r, args, f"drive fit of {r.n} samples: J={p['inertia']:.6g} "
                             f"b={p['viscous']:.6g} Fc={p['coulomb']:.6g} "

@@ -264,6 +264,8 @@ def robust_certificate(
 
     base_plant = plant if isinstance(plant, PlantModel) else two_mass_model(plant, friction)
     fm = base_plant.friction if friction is None else as_friction_model(friction)
+    if fm is None:
+        raise ValueError("robust_certificate: the plant has no friction model to vary")
 
     def build(J: float, s0: float) -> DiscreteLoop:
         pl = base_plant.with_rigid_inertia(J).with_friction(fm.with_stiffness(s0))

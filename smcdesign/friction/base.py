@@ -294,6 +294,8 @@ class FrictionModel(ABC):
     kind: ClassVar[str] = ""
     #: The parameter dataclass the model takes.
     params_type: ClassVar[type] = object
+    #: The parameter set (an instance of :attr:`params_type`).
+    params: Any
 
     def __init__(self, params: Any, *, rtol: float = 1e-10, atol: float = 1e-10):
         if not isinstance(params, self.params_type):

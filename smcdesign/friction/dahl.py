@@ -235,6 +235,8 @@ class Dahl(FrictionModel):
     [-1.0, 0.0, 1.0]
     """
 
+    params: DahlParams
+
     kind = "dahl"
     params_type = DahlParams
 

@@ -239,6 +239,8 @@ class GMS(FrictionModel):
     1.4
     """
 
+    params: GMSParams
+
     kind = "gms"
     params_type = GMSParams
 
@@ -281,7 +283,8 @@ class GMS(FrictionModel):
 
     def damping(self) -> float:
         """Σ σ1_i + σ2 [N·s/m]: ∂F/∂v at rest."""
-        return float(math.fsum(self.params.sigma1) + self.params.sigma2)
+        s1 = self.params.sigma1
+        return float(math.fsum(s1 if isinstance(s1, tuple) else (s1,)) + self.params.sigma2)
 
     def sliding_rate(self, v: ArrayLike) -> FloatArray:
         """max_i k_i |v| / (α_i s(v)) [1/s]: the fastest element's lag rate (0 at v = 0).

@@ -332,6 +332,8 @@ class LuGre(FrictionModel):
     1.4
     """
 
+    params: LuGreParams
+
     kind = "lugre"
     params_type = LuGreParams
 

@@ -34,6 +34,7 @@ from scipy.optimize import minimize_scalar
 
 from smcdesign._core.validate import nonnegative, positive
 from smcdesign.errors import DataError
+from smcdesign.friction import StribeckSide, steady_state_map, stribeck
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification._common import (
     VERSION,
@@ -150,15 +151,8 @@ class StaticFrictionParams:
 
     def steady_state(self, v: ArrayLike) -> FloatArray:
         """F_ss(v) = sign(v) g(v) + σ2 v for velocity ``v`` [m/s or rad/s]."""
-        vv = np.asarray(v, dtype=float)
-        out = np.zeros_like(vv)
-        for negative, mask in ((False, vv > 0), (True, vv < 0)):
-            fc, fs, vs, s2 = self.side(negative)
-            a = np.abs(vv[mask])
-            out[mask] = np.sign(vv[mask]) * (
-                fc + (fs - fc) * np.exp(-((a / vs) ** self.delta)) + s2 * a
-            )
-        return out
+        pos, neg = (StribeckSide(*self.side(negative)) for negative in (False, True))
+        return steady_state_map(v, pos, neg, self.delta)
 
     def to_lugre(self, sigma0: float, sigma1: float) -> LuGreParams:
         """Complete LuGre parameters with bristle stiffness ``sigma0`` and damping ``sigma1``."""
@@ -397,7 +391,7 @@ class _SideProblem:
 
     # -- shared pieces ------------------------------------------------------------------
     def _design(self, vs: float, delta: float) -> tuple[FloatArray, FloatArray]:
-        e = np.exp(-((self.a / vs) ** delta))
+        e = stribeck(self.a, 0.0, 1.0, vs, delta)  # the Stribeck term's shape, exp(-|a/vs|^δ)
         X = np.column_stack([np.ones_like(self.a), e, self.a])
         norms = np.linalg.norm(X, axis=0)
         norms[norms == 0] = 1.0

@@ -4,8 +4,10 @@
 * :mod:`~smcdesign.plants.linear_stage` — a direct-drive translational stage;
 * :mod:`~smcdesign.plants.statespace` — the user's ``control.StateSpace`` + friction.
 
-Registered by config name in :data:`PLANTS` (``[rig.plant] kind = ...``); a new family is one
-file and one line there. :func:`plant_from_dict` builds any registered plant.
+Registered by config name in :data:`PLANTS` (``[rig.plant] kind = ...``). A new family is
+one file — its parameter dataclass, a builder on :func:`compose` and a
+``from_table(table, friction)`` reading its config table — and one line in :data:`PLANTS`.
+:func:`plant_from_dict` builds any registered plant.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from smcdesign.plants import ballscrew, statespace
+from smcdesign.plants import linear_stage as linear_stage_module
 from smcdesign.plants.ballscrew import (
     BallScrewParams,
     ball_screw_reduced,
@@ -49,51 +53,12 @@ __all__ = [
 ]
 
 
-def _ball_screw(builder: Callable[..., PlantModel]) -> Callable[[Mapping[str, Any], Any],
-                                                                PlantModel]:
-    def build(table: Mapping[str, Any], friction: Any) -> PlantModel:
-        return builder(BallScrewParams.from_dict(table), friction)
-
-    return build
-
-
-def _linear(table: Mapping[str, Any], friction: Any) -> PlantModel:
-    return linear_stage(LinearStageParams.from_dict(table), friction)
-
-
-_SS_KEYS = {"A", "B", "C", "drive_position", "drive_velocity", "actuator_gain", "u_max",
-            "measured_output", "transmission", "drive_inertia", "rigid_inertia", "input_unit",
-            "drive_unit", "states"}
-
-
-def _state_space(table: Mapping[str, Any], friction: Any) -> PlantModel:
-    import control
-    import numpy as np
-
-    unknown = sorted(set(table) - _SS_KEYS)
-    if unknown:
-        raise ValueError(f"unknown state-space plant key(s): {', '.join(unknown)}")
-    for key in ("A", "B", "C", "drive_position", "drive_velocity", "actuator_gain"):
-        if key not in table:
-            raise ValueError(f"state-space plant: missing key {key!r}")
-    try:
-        A = np.array(table["A"], dtype=float)
-        B = np.array(table["B"], dtype=float).reshape(-1, 1)
-        C = np.atleast_2d(np.array(table["C"], dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"state-space plant: A, B, C must be numeric matrices ({exc})") from None
-    kw = {k: v for k, v in table.items() if k not in ("A", "B", "C", "states")}
-    states = table.get("states")
-    sys = control.ss(A, B, C, 0, states=list(states) if states else None)
-    return from_statespace(sys, friction, **kw)
-
-
 #: Registered plant families by config name: ``build(table, friction) -> PlantModel``.
 PLANTS: dict[str, Callable[[Mapping[str, Any], Any], PlantModel]] = {
-    "ball_screw_two_mass": _ball_screw(two_mass_model),
-    "ball_screw_reduced": _ball_screw(reduced_order_model),
-    "linear_stage": _linear,
-    "state_space": _state_space,
+    "ball_screw_two_mass": ballscrew.two_mass_from_table,
+    "ball_screw_reduced": ballscrew.reduced_from_table,
+    "linear_stage": linear_stage_module.from_table,
+    "state_space": statespace.from_table,
 }
 
 

@@ -236,3 +236,13 @@ def two_mass_model(mech: BallScrewParams | None = None, friction: Any = None) ->
 #: Config names of the ball-screw plants.
 ball_screw_reduced = reduced_order_model
 ball_screw_two_mass = two_mass_model
+
+
+def two_mass_from_table(table: Mapping[str, Any], friction: Any) -> PlantModel:
+    """``[rig.plant] kind = "ball_screw_two_mass"``: the fields of :class:`BallScrewParams`."""
+    return two_mass_model(BallScrewParams.from_dict(table), friction)
+
+
+def reduced_from_table(table: Mapping[str, Any], friction: Any) -> PlantModel:
+    """``[rig.plant] kind = "ball_screw_reduced"``: the fields of :class:`BallScrewParams`."""
+    return reduced_order_model(BallScrewParams.from_dict(table), friction)

@@ -199,6 +199,11 @@ def linear_stage(
                    rest_direction=(1.0, 0.0, 1.0, 0.0), **common)  # type: ignore[arg-type]
 
 
+def from_table(table: Mapping[str, Any], friction: Any) -> PlantModel:
+    """``[rig.plant] kind = "linear_stage"``: the fields of :class:`LinearStageParams`."""
+    return linear_stage(LinearStageParams.from_dict(table), friction)
+
+
 def load_mode_hz(p: LinearStageParams) -> float:
     """Undamped frequency of the load mode [Hz] (carriage free): sqrt(k (1/m + 1/m_l))/2π."""
     if not p.flexible:

@@ -17,6 +17,7 @@ declared by the caller or derived from (A, B, C) with the derivation stated:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -180,3 +181,31 @@ def from_statespace(
         rest_direction=tuple(float(r) for r in rest), input_unit=input_unit,
         drive_unit=drive_unit, rebuild=rebuild,
     )
+
+
+_SS_KEYS = {"A", "B", "C", "drive_position", "drive_velocity", "actuator_gain", "u_max",
+            "measured_output", "transmission", "drive_inertia", "rigid_inertia", "input_unit",
+            "drive_unit", "states"}
+
+
+def from_table(table: Mapping[str, Any], friction: Any) -> PlantModel:
+    """``[rig.plant] kind = "state_space"``: matrices ``A``, ``B``, ``C`` (nested lists) and
+    the keywords of :func:`from_statespace`."""
+    import control
+
+    unknown = sorted(set(table) - _SS_KEYS)
+    if unknown:
+        raise ValueError(f"unknown state-space plant key(s): {', '.join(unknown)}")
+    for key in ("A", "B", "C", "drive_position", "drive_velocity", "actuator_gain"):
+        if key not in table:
+            raise ValueError(f"state-space plant: missing key {key!r}")
+    try:
+        A = np.array(table["A"], dtype=float)
+        B = np.array(table["B"], dtype=float).reshape(-1, 1)
+        C = np.atleast_2d(np.array(table["C"], dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"state-space plant: A, B, C must be numeric matrices ({exc})") from None
+    kw = {k: v for k, v in table.items() if k not in ("A", "B", "C", "states")}
+    states = table.get("states")
+    sys = control.ss(A, B, C, 0, states=list(states) if states else None)
+    return from_statespace(sys, friction, **kw)

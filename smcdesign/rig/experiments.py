@@ -124,7 +124,8 @@ class Instrument:
         The position noise of a run is ``default_rng(seed).normal(0, noise_std, N)``, the
         stream :meth:`rng` gives; with ``seed=None`` a fresh seed is drawn here.
         """
-        seed = self.seed if self.seed is not None else int(np.random.SeedSequence().entropy)
+        entropy = np.random.SeedSequence().entropy
+        seed = self.seed if self.seed is not None else int(entropy)  # type: ignore[arg-type]
         return Instruments(
             quantization=float(self.quantization),
             noise_std=float(self.noise_std),

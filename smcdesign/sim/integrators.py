@@ -226,6 +226,8 @@ _REFINE_BAND = 10.0
 def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: Any, u: Any) -> Any:
     """SX expression of the refinement level of a sample (-1: plain base step)."""
     fm = model.friction
+    if fm is None:
+        raise ValueError("refinement at velocity reversals needs a plant with friction")
     iw = model.drive_velocity
     vs_min = fm.velocity_scale()
     vs_max = fm.velocity_scale_max()
@@ -332,6 +334,8 @@ def sample_step(
 def refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
     """Levels needed for accelerations up to 2 (|u|max + Fs)/J (factor 2: headroom)."""
     fm = model.friction
+    if fm is None:
+        return 0
     a_max = 2.0 * (u_top + fm.peak_force()) / model.drive_inertia
     need = T * a_max / (_REFINE_C * fm.velocity_scale() * substeps)
     return max(0, min(10, int(math.ceil(math.log2(max(need, 1.0))))))

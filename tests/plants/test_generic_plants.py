@@ -225,3 +225,31 @@ def test_rig_of_a_linear_stage_runs_from_a_config():
     assert res.signals["y"].shape == (500,)
     e = res.signals["r"] - res.signals["y"]
     assert np.sqrt(np.mean(e[200:] ** 2)) < 50e-9
+
+
+def test_state_space_plant_from_a_config_table():
+    """[rig.plant] kind = "state_space" with the user's matrices (a rigid 2.5 kg stage)."""
+    cfg = config_from_dict({
+        "duration": 0.02,
+        "rig": {"sample_time": T,
+                "plant": {"kind": "state_space", "A": [[0.0, 1.0], [0.0, 0.0]],
+                          "B": [0.0, 1 / M], "C": [[1.0, 0.0]], "drive_position": 0,
+                          "drive_velocity": 1, "actuator_gain": KF,
+                          "states": ["x", "v"]},
+                "friction": {"model": "lugre", **FR.to_dict()}},
+        "controller": {"kind": "vgsmc", "lam": 300.0, "eta": 0.02, "kalman": False},
+    }, "ss.toml")
+    assert cfg.plant.states == ("x", "v", "z")
+    assert cfg.plant.drive_inertia == pytest.approx(M, rel=1e-15)
+    assert cfg.plant.rigid_inertia == pytest.approx(M, rel=1e-6)
+    ref = linear_stage(M, FR, KF)
+    u = np.full(300, 4.5)
+    # same physics as the library's rigid stage (matrix form: rounding only)
+    assert_allclose(Simulator(cfg.plant, T, substeps=6).simulate(u).position,
+                    Simulator(ref, T, substeps=6).simulate(u).position, rtol=1e-12, atol=1e-18)
+    assert Rig(cfg).run().signals["y"].shape == (200,)
+    from smcdesign.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"\[rig.plant\].*unknown state-space plant key"):
+        config_from_dict({"rig": {"plant": {"kind": "state_space", "A": [[0.0]], "Bx": 1}}},
+                         "bad.toml")
