@@ -29,7 +29,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smcdesign.rig.testbed import Testbed
+from smcdesign.rig import Testbed
 from smcdesign.sim import Simulator
 from smcdesign.sim.references import Sine
 

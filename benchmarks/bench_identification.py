@@ -16,18 +16,16 @@ from importlib import resources
 
 import numpy as np
 
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     DriveFit,
     DynamicFrictionFit,
-    Instrument,
     StaticFrictionFit,
     StaticFrictionParams,
-    closed_loop_trajectory,
     load_data,
-    presliding_experiment,
 )
-from smcdesign.plants.ballscrew import reduced_order_model
+from smcdesign.plants import reduced_order_model
+from smcdesign.rig.experiments import Instrument, closed_loop_trajectory, presliding_experiment
 
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
                    fc_neg=0.021, fs_neg=0.028)

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.friction import LuGreParams
+from smcdesign.plants import BallScrewParams, reduced_order_model
 from smcdesign.sim import Simulator
 
 T = 2e-4

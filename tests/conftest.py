@@ -11,8 +11,8 @@ import math
 
 import pytest
 
-from smcdesign.friction.lugre import DE_WIT_1995, LuGre, LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model, two_mass_model
+from smcdesign.friction import DE_WIT_1995, LuGre, LuGreParams
+from smcdesign.plants import BallScrewParams, reduced_order_model, two_mass_model
 
 #: de Wit, Olsson, Åström & Lischinsky (1995), unit mass, SI units.
 DE_WIT_RAW = {

@@ -22,9 +22,9 @@ from smcdesign.analysis import (
     stability_map,
 )
 from smcdesign.controllers import SlidingModeController, SMCParams, design_kalman
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model, two_mass_model
-from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.friction import LuGreParams
+from smcdesign.plants import BallScrewParams, reduced_order_model, two_mass_model
+from smcdesign.sim import ClosedLoop, Instruments
 from smcdesign.sim.references import Step
 
 T = 2e-4

@@ -127,7 +127,7 @@ def test_ideal_step_overshoot_explains_the_step_claim() -> None:
     """Eq. (5) with its integral term: no overshoot at K = 0 (eq. 18 holds from the start,
     e = e0(1 + λt)e^{-λt} is monotone), but a reaching phase (K > 0) builds up ∫e that the
     sliding motion must unwind, so the same perfect, frictionless plant overshoots."""
-    from smcdesign.rig.testbed import Testbed
+    from smcdesign.rig import Testbed
     from smcdesign.study.run import ideal_step_overshoot
 
     tb = Testbed.load()

@@ -27,12 +27,11 @@ from smcdesign.controllers import (
     lugre_observer_update,
     sliding_surface,
 )
-from smcdesign.friction import LuGre
+from smcdesign.friction import LuGre, LuGreParams
 from smcdesign.friction.gms import GMSParams
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.plants import BallScrewParams, reduced_order_model
 from smcdesign.rig import testbed as tbmod
-from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim import ClosedLoop, Instruments
 from smcdesign.sim.references import Sine, Step
 
 MECH = BallScrewParams()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from smcdesign.controllers import design_kalman
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.friction import LuGreParams
+from smcdesign.plants import BallScrewParams, two_mass_model
 
 FRICTION = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02)
 
@@ -54,7 +54,7 @@ def test_disturbance_noise_must_be_positive() -> None:
 
 def test_numpy_integers_accepted_and_bools_rejected() -> None:
     from smcdesign.controllers import SMCParams
-    from smcdesign.sim.closedloop import Instruments
+    from smcdesign.sim import Instruments
 
     p = SMCParams(lam=np.int64(150), j_hat=1e-4, k_u=0.1, lead=1e-3, delay=np.int64(1))
     assert p.delay == 1 and isinstance(p.delay, int)

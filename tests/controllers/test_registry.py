@@ -24,7 +24,7 @@ from smcdesign.controllers import (
 from smcdesign.friction import LuGreParams
 from smcdesign.plants import linear_stage
 from smcdesign.rig import testbed as tbmod
-from smcdesign.sim.closedloop import ClosedLoop, Instruments
+from smcdesign.sim import ClosedLoop, Instruments
 from smcdesign.sim.references import Step
 
 STAGE_FRICTION = LuGreParams(sigma0=2e6, sigma1=900.0, sigma2=40.0, fc=3.0, fs=4.0, vs=2e-3)

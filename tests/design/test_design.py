@@ -25,8 +25,8 @@ from smcdesign.design import (
     with_inertia,
 )
 from smcdesign.errors import ConfigError
-from smcdesign.friction.lugre import LuGre, LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.friction import LuGre, LuGreParams
+from smcdesign.plants import BallScrewParams, two_mass_model
 from smcdesign.sim.references import Sine
 
 NOMINAL = LuGreParams(sigma0=25.0, sigma1=0.03, sigma2=0.004, fc=0.025, fs=0.033, vs=0.02)

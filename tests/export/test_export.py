@@ -29,7 +29,7 @@ from smcdesign.export.ccode import (
     generate_controller_c,
     write_gain_table,
 )
-from smcdesign.sim.closedloop import ClosedLoop
+from smcdesign.sim import ClosedLoop
 from smcdesign.sim.references import Sine
 
 STRICT = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")

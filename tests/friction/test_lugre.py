@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from smcdesign.friction.lugre import (
+from smcdesign.friction import (
     DE_WIT_1995,
     LuGre,
     LuGreParams,

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from smcdesign.errors import DataError
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     DriveFit,
     IdentificationWarning,
 )
-from smcdesign.plants.ballscrew import reduced_order_model, two_mass_model
+from smcdesign.plants import reduced_order_model, two_mass_model
 from smcdesign.rig.experiments import (
     Instrument,
     closed_loop_trajectory,

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import pytest
 
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     DynamicFrictionFit,
     StaticFrictionFit,
     StaticFrictionParams,
     initial_guess,
 )
-from smcdesign.plants.ballscrew import reduced_order_model
+from smcdesign.plants import reduced_order_model
 from smcdesign.rig.experiments import (
     Instrument,
     constant_velocity_sweep,

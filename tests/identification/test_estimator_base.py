@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from smcdesign.errors import DataError
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     DriveFit,
     DriveFitResult,
@@ -24,7 +24,7 @@ from smcdesign.identification import (
     StaticFrictionResult,
 )
 from smcdesign.identification.base import check_is_fitted
-from smcdesign.plants.ballscrew import reduced_order_model
+from smcdesign.plants import reduced_order_model
 from smcdesign.rig.experiments import Instrument, closed_loop_trajectory, presliding_experiment
 
 TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,

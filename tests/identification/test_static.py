@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from smcdesign.errors import DataError
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     IdentificationWarning,
     MeasuredData,
@@ -17,7 +17,7 @@ from smcdesign.identification import (
     StaticFrictionParams,
     StaticFrictionResult,
 )
-from smcdesign.plants.ballscrew import reduced_order_model
+from smcdesign.plants import reduced_order_model
 from smcdesign.rig.experiments import (
     Instrument,
     constant_velocity_sweep,

@@ -17,8 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import (
+from smcdesign.friction import LuGreParams
+from smcdesign.plants import (
     BallScrewParams,
     rad_to_slide_um,
     reduced_order_model,
@@ -27,7 +27,7 @@ from smcdesign.plants.ballscrew import (
     two_mass_model,
     volts_to_torque,
 )
-from smcdesign.sim.openloop import Simulator
+from smcdesign.sim import Simulator
 
 
 # ---------------------------------------------------------------------------------------

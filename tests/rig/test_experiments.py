@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.identification import load_data
-from smcdesign.plants.ballscrew import reduced_order_model, two_mass_model
+from smcdesign.plants import reduced_order_model, two_mass_model
 from smcdesign.rig.experiments import (
     HENE_LAMBDA_512,
     Instrument,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from smcdesign.errors import ConfigError
-from smcdesign.friction.lugre import LuGreParams
+from smcdesign.friction import LuGreParams
 from smcdesign.rig import testbed as tbmod
 
 T_RAMP, T_HOLD = 2.0, 0.5  # slow ramp (see _ramp_hold), then hold [s]

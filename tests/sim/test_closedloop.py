@@ -16,11 +16,10 @@ from smcdesign.controllers import (
     SlidingModeController,
     SMCParams,
 )
-from smcdesign.friction.lugre import LuGreParams
-from smcdesign.plants.ballscrew import BallScrewParams, reduced_order_model
+from smcdesign.friction import LuGreParams
+from smcdesign.plants import BallScrewParams, reduced_order_model
 from smcdesign.rig import testbed as tbmod
-from smcdesign.sim.closedloop import ClosedLoop, Instruments
-from smcdesign.sim.openloop import Simulator
+from smcdesign.sim import ClosedLoop, Instruments, Simulator
 from smcdesign.sim.references import Sine, Step
 
 #: Friction small enough to be irrelevant: |F| <= fs = 1e-12 N·m against control torques

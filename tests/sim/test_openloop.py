@@ -16,7 +16,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from smcdesign.plants.ballscrew import BallScrewParams, two_mass_model
+from smcdesign.plants import BallScrewParams, two_mass_model
 from smcdesign.sim import (
     NonFiniteStateError,
     SimResult,
