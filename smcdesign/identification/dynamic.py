@@ -3,7 +3,8 @@
 The model is the reduced-order drive ``J θ̈ = u − F(θ̇, z)`` with the LuGre state of
 :func:`smcdesign.friction.lugre.lugre_rhs` (the single model definition), the static map fixed
 from a static fit and the inertia J given. The input torque is held over each sample (ZOH)
-and the model is discretised by substepped RK4, like :class:`smcdesign.sim.openloop.Simulator`.
+and the model is discretised by substepped RK4, the engine's own step
+(:func:`smcdesign.sim.integrators.rk4`).
 
 The fit minimises the squared position error ``Σ (θ_meas,k − θ_model,k)²`` by direct
 multiple shooting: the samples are cut into intervals of ``shooting_interval`` samples,
@@ -59,6 +60,7 @@ from smcdesign.identification.uncertainty import (
     propagate_fixed_parameters,
     stderr_from_covariance,
 )
+from smcdesign.sim.integrators import rk4
 
 __all__ = ["DynamicFrictionFit", "DynamicFrictionResult", "initial_guess"]
 
@@ -324,13 +326,11 @@ class DynamicFrictionResult(FitResult):
 # estimator
 # ---------------------------------------------------------------------------------------
 def _rk4(f: ca.Function, x: Any, u: Any, h: Any, p: Any, n: int) -> Any:
+    """``n`` substeps of the engine's RK4 (:func:`smcdesign.sim.integrators.rk4`) over ``h``
+    with the input ``u`` held and the parameters ``p`` symbolic."""
     hs = h / n
     for _ in range(n):
-        k1 = f(x, u, p)
-        k2 = f(x + 0.5 * hs * k1, u, p)
-        k3 = f(x + 0.5 * hs * k2, u, p)
-        k4 = f(x + hs * k3, u, p)
-        x = x + (hs / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4(lambda xx: f(xx, u, p), x, hs)
     return x
 
 

@@ -53,6 +53,7 @@ import math
 import os
 import tempfile
 import warnings
+from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
@@ -64,6 +65,7 @@ from smcdesign._core.validate import real
 from smcdesign.plants.base import PlantModel
 
 __all__ = [
+    "rk4",
     "rk4_step",
     "default_substeps",
     "SubstepWarning",
@@ -173,14 +175,21 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
-def _rk4(f: ca.Function, x: Any, u: Any, h: Any, k1: Any = None) -> Any:
-    """One classic RK4 step of length ``h`` (``k1`` = f(x, u) if already known)."""
+def rk4(rhs: Callable[[Any], Any], x: Any, h: Any, k1: Any = None) -> Any:
+    """One classic RK4 step of length ``h`` of dx/dt = rhs(x) on CasADi expressions (or
+    numbers): the one RK4 of the toolbox (``k1`` = rhs(x) if already known). The engine and
+    the dynamic fit's multiple-shooting model both use it."""
     if k1 is None:
-        k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
+        k1 = rhs(x)
+    k2 = rhs(x + 0.5 * h * k1)
+    k3 = rhs(x + 0.5 * h * k2)
+    k4 = rhs(x + h * k3)
     return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _rk4(f: ca.Function, x: Any, u: Any, h: Any, k1: Any = None) -> Any:
+    """One RK4 step of ``f(x, u)`` with ``u`` held (:func:`rk4`)."""
+    return rk4(lambda xx: f(xx, u), x, h, k1)
 
 
 def rk4_step(

@@ -64,6 +64,27 @@ class SimResult:
         """Sample times [s] (python-control's name for ``t``)."""
         return self.t
 
+    @property
+    def sample_times(self) -> FloatArray:
+        """The N sample instants t_k (k = 0..N-1) at which ``u`` and ``signals`` are given
+        [s]; ``t`` has one more entry, the end of the last sample."""
+        return self.t[: self.u.size]
+
+    def to_timeresponse(self) -> Any:
+        """The run as a ``control.TimeResponseData``, every signal aligned on
+        :attr:`sample_times`: outputs ``position``, ``velocity``, ``friction`` and each entry
+        of ``signals``; input ``u``; the states at t_k."""
+        import control
+
+        n = self.u.size
+        names = ["position", "velocity", "friction", *self.signals]
+        outs = np.vstack([self.slide_position[:n], self.velocity[:n], self.friction[:n],
+                          *[np.asarray(v, float)[:n] for v in self.signals.values()]])
+        return control.TimeResponseData(
+            self.t[:n], outs, self.x[:n].T, self.u[None, :], output_labels=names,
+            input_labels=["u"], state_labels=list(self.states),
+        )
+
     def state(self, name: str) -> FloatArray:
         """State trajectory by name."""
         if name not in self.states:

@@ -1,9 +1,11 @@
 """The paper's study: compute, claims, report, plots."""
 
+from smcdesign.study.claims import CLAIMS
+from smcdesign.study.report import PAPER_FIGURES
 from smcdesign.study.run import (
-    CLAIMS,
     StudyResult,
     friction_map,
+    ideal_step_overshoot,
     run_study,
     sweep_to_volts,
 )
@@ -13,5 +15,7 @@ __all__ = [
     "run_study",
     "friction_map",
     "sweep_to_volts",
+    "ideal_step_overshoot",
     "CLAIMS",
+    "PAPER_FIGURES",
 ]

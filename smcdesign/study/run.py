@@ -1,17 +1,19 @@
-"""The paper's Section 4 on the virtual testbed: experiments, metrics, claim table, report.
+"""The paper's Section 4 on the virtual testbed: the experiments and their metrics.
 
 ``run_study(out_dir)`` runs every experiment of the paper (Figs. 2–12) plus the as-printed
 variable-gain variant and the conventional controller with twice the gain, writes
 ``report.md``, ``metrics.json`` and ``figures/*.png`` (all atomically) and returns the
 metrics. The comparison is the paper's: the conventional SMC gets K = mean of the variable
 gain measured on the sine test, and 2K; nothing else differs between the controllers.
+
+This module does the computation; the claim table is :mod:`smcdesign.study.claims`, the
+Markdown report :mod:`smcdesign.study.report` and the figures :mod:`smcdesign.study.plots`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,8 +26,15 @@ from smcdesign.rig.testbed import Testbed
 from smcdesign.sim import SimResult
 from smcdesign.sim.metrics import tracking_metrics
 from smcdesign.sim.references import Sine, Step
+from smcdesign.study.claims import _claims
 
-__all__ = ["StudyResult", "run_study", "friction_map", "sweep_to_volts", "CLAIMS"]
+__all__ = [
+    "StudyResult",
+    "run_study",
+    "friction_map",
+    "sweep_to_volts",
+    "ideal_step_overshoot",
+]
 
 #: Durations of the paper's tests [s] (two periods of the 2 Hz sine; 0.5 s for steps).
 SINE_DURATION = 1.0
@@ -182,102 +191,6 @@ def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> floa
     return float(overshoot_pct(r.t[:-1], r.slide_position[:-1], 0.0, amplitude))
 
 
-def _claim(claim: str, paper: str, measured: str, ok: bool | None) -> dict[str, Any]:
-    return {
-        "claim": claim,
-        "paper": paper,
-        "measured": measured,
-        "reproduced": "yes" if ok else ("no" if ok is not None else "n/a"),
-    }
-
-
-CLAIMS = (
-    "chatter-free control",
-    "voltage bounds",
-    "no steady-state error",
-    "critically damped steps",
-    "conventional SMC lag/bias",
-    "2x gain no improvement",
-)
-
-
-def _claims(m: dict[str, dict[str, Any]], extra: dict[str, Any]) -> list[dict[str, Any]]:
-    def g(name: str, key: str) -> float:
-        v = m[name][key]
-        return float("nan") if v is None else float(v)
-
-    out = []
-    tv_v, tv_c = g("vgsmc_sine_1um_2hz", "chatter_tv_V_per_s"), g("smc_sine_1um_2hz",
-                                                                   "chatter_tv_V_per_s")
-    hf_v = g("vgsmc_sine_1um_2hz", "hf_power_share")
-    out.append(_claim(
-        "Proposed control has no high-frequency chattering (Fig. 5)",
-        "no visible chatter",
-        f"total variation {tv_v:.1f} V/s (conventional {tv_c:.1f} V/s); "
-        f"{100 * hf_v:.1f} % of u power above 100 Hz",
-        bool(hf_v < 0.05 and tv_v <= tv_c),
-    ))
-    umax, umin = g("vgsmc_sine_1um_2hz", "u_max_V"), g("vgsmc_sine_1um_2hz", "u_min_V")
-    out.append(_claim(
-        "Control voltage bounds about +0.4 V / −0.3 V on the sine (Fig. 5)",
-        "+0.4 V / −0.3 V",
-        f"{umax:+.3f} V / {umin:+.3f} V",
-        bool(abs(umax - 0.4) <= 0.1 and abs(umin + 0.3) <= 0.1),
-    ))
-    ss = [abs(g(f"vgsmc_step_{k}", "steady_state_error_nm")) for k in ("1um", "2p5um")]
-    out.append(_claim(
-        "Proposed steps: no steady-state error (Figs. 7, 8)",
-        "none visible",
-        f"|e_ss| = {ss[0]:.1f} nm (1 µm), {ss[1]:.1f} nm (2.5 µm); resolution 1.24 nm",
-        bool(max(ss) <= 5.0),
-    ))
-    ov = [g(f"vgsmc_step_{k}", "overshoot_pct") for k in ("1um", "2p5um")]
-    ideal = extra["ideal_step_overshoot_pct"]
-    out.append(_claim(
-        "Proposed steps are critically damped (eq. 18, Figs. 7, 8)",
-        "smooth, no overshoot",
-        f"overshoot {ov[0]:.1f} % (1 µm), {ov[1]:.1f} % (2.5 µm); an ideal frictionless "
-        f"plant with a perfect model gives {ideal['K0']:.1f} % at K = 0 but "
-        f"{ideal['Kmean']:.1f} % at K = {ideal['K_V']:.3f} V (reaching phase, see below)",
-        bool(max(ov) <= 2.0),
-    ))
-    rv, rc = g("vgsmc_sine_1um_2hz", "rms_error_nm"), g("smc_sine_1um_2hz", "rms_error_nm")
-    lag_v = g("vgsmc_sine_1um_2hz", "tracking_lag_s")
-    lag_c = g("smc_sine_1um_2hz", "tracking_lag_s")
-    ssc = [abs(g(f"smc_step_{k}", "steady_state_error_nm")) for k in ("1um", "2p5um")]
-    out.append(_claim(
-        "Conventional SMC (K = mean variable gain) shows tracking lag, bias and "
-        "steady-state error (Figs. 9–12)",
-        "poor tracking, lag, steady-state error",
-        f"sine rms {rc:.1f} nm vs {rv:.1f} nm proposed; lag {1e3 * lag_c:.2f} ms vs "
-        f"{1e3 * lag_v:.2f} ms; step |e_ss| {ssc[0]:.1f} / {ssc[1]:.1f} nm",
-        bool(rc > 1.2 * rv),
-    ))
-    r2 = g("smc2x_sine_1um_2hz", "rms_error_nm")
-    out.append(_claim(
-        "Doubling the fixed gain does not improve the conventional SMC",
-        "no improvement at K = 0.2",
-        f"sine rms {r2:.1f} nm at 2K vs {rc:.1f} nm at K",
-        bool(r2 > 0.8 * rc),
-    ))
-    kl = g("vgsmc_literal_sine_1um_2hz", "K_max_V")
-    kc = g("vgsmc_sine_1um_2hz", "K_max_V")
-    out.append(_claim(
-        "Variable gain as printed (eq. 15, one sample old) stays bounded",
-        "implied (Fig. 6: K ≈ 0.1 V)",
-        f"K max {kl:.2f} V as printed vs {kc:.3f} V with causal pairing",
-        bool(kl < 5 * kc),
-    ))
-    km = g("vgsmc_sine_1um_2hz", "K_mean_V")
-    out.append(_claim(
-        "Mean variable gain on the sine ≈ 0.1 V (Fig. 6)",
-        "0.1 V",
-        f"{km:.3f} V",
-        bool(0.05 <= km <= 0.2),
-    ))
-    return out
-
-
 def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
               quick: bool = False, nominal: str = "identified") -> StudyResult:
     """Run the paper's study on the virtual testbed and write the report to ``out_dir``.
@@ -295,7 +208,9 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         experiments and fits (:func:`smcdesign.rig.identify.identify_testbed`) first, as on a
         real rig; ``"config"`` uses the hand estimate in the testbed's ``[nominal]`` table.
     """
+    # report.py imports this module (StudyResult, BOUNDARY_LAYER): import it here
     from smcdesign.study import plots
+    from smcdesign.study.report import _report
 
     if nominal not in ("identified", "config"):
         raise ValueError(f"nominal must be 'identified' or 'config', got {nominal!r}")
@@ -422,174 +337,3 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics_doc), indent=2) + "\n")
     atomic_write_text(out / "report.md", _report(result, tb, fig_paths))
     return result
-
-
-#: Which of our figures reproduces which of the paper's.
-PAPER_FIGURES = {
-    "vgsmc_sine_1um_2hz_track": "Fig. 4 (proposed, 1 µm 2 Hz tracking)",
-    "vgsmc_sine_1um_2hz_volts": "Fig. 5 (proposed, control voltage)",
-    "vgsmc_sine_1um_2hz_K": "Fig. 6 (variable switching gain)",
-    "vgsmc_step_1um_step": "Fig. 7 (proposed, 1 µm step)",
-    "vgsmc_step_2p5um_step": "Fig. 8 (proposed, 2.5 µm step)",
-    "smc_sine_1um_2hz_track": "Fig. 9 (conventional, 1 µm 2 Hz tracking)",
-    "smc_sine_1um_2hz_volts": "Fig. 10 (conventional, control voltage)",
-    "smc_step_1um_step": "Fig. 11 (conventional, 1 µm step)",
-    "smc_step_2p5um_step": "Fig. 12 (conventional, 2.5 µm step)",
-    "smc2x_sine_1um_2hz_track": "Text of Sec. 4 (conventional, K doubled)",
-    "smc2x_sine_1um_2hz_volts": "Text of Sec. 4 (conventional, K doubled)",
-}
-
-
-def _fmt(x: Any, nd: int = 1) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "–"
-    return f"{x:.{nd}f}"
-
-
-def _model_table(ex: dict[str, Any]) -> str:
-    cm = ex["controller_model"]
-    src = ex["nominal_source"]
-    head = (
-        "F̂ and Ĵ were identified on the rig first (virtual PI velocity sweep → static map; "
-        "PD multi-sine trajectory → inertia; open-loop presliding steps → σ0, σ1; fit files in "
-        "`identification/`)." if src == "identified" else
-        "F̂ and Ĵ are the hand estimate of the testbed's `[nominal]` table."
-    )
-    rows = [head, "", "| parameter | given to the controller | true (rig) | error |",
-            "|---|---|---|---|"]
-
-    def row(name: str, hat: float, true: float) -> None:
-        err = (hat - true) / true * 100 if true else float("nan")
-        rows.append(f"| {name} | {hat:.4g} | {true:.4g} | {err:+.1f} % |")
-
-    row("J [kg·m²]", cm["j_hat"], cm["j_true"])
-    fh, ft = cm["friction_hat"], cm["friction_true"]
-    for key in ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs"):
-        row(key, fh[key], ft[key])
-    for key, base in (("fc_neg", "fc"), ("fs_neg", "fs")):
-        row(key, fh.get(key, fh[base]), ft.get(key, ft[base]))
-    return "\n".join(rows)
-
-
-def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
-    m = res.experiments
-    ex = res.extra
-    fm = ex["friction_map"]
-    lines = [
-        "# Variable-gain sliding mode control on the virtual ball-screw rig",
-        "",
-        f"Generated by `smcdesign reproduce` (smcdesign {__version__}). Every number below was "
-        "measured in this run on the virtual testbed (`smcdesign/data/default.toml`): the "
-        "two-mass ball-screw model of Table 1 with direction-biased LuGre friction, 5 kHz "
-        "sampling, ZOH, one-sample computation delay, a 1.24 nm interferometer with 0.5 nm "
-        "noise and a ±10 V DAC. The controllers never see the true values (see the next "
-        "section for what they were given).",
-        "",
-        "## What the controllers were given",
-        "",
-        _model_table(ex),
-        "",
-        "## The paper's claims beside the numbers measured here",
-        "",
-        "| claim | paper | measured here | reproduced |",
-        "|---|---|---|---|",
-    ]
-    for c in res.claims:
-        lines.append(f"| {c['claim']} | {c['paper']} | {c['measured']} | {c['reproduced']} |")
-    lines += [
-        "",
-        "## Metrics of every experiment",
-        "",
-        "| experiment | rms [nm] | max [nm] | e_ss [nm] | overshoot [%] | u min / max [V] "
-        "| chatter TV [V/s] | K mean / max [V] |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, d in m.items():
-        lines.append(
-            f"| {name} | {_fmt(d['rms_error_nm'])} | {_fmt(d['max_error_nm'])} | "
-            f"{_fmt(d['steady_state_error_nm'])} | {_fmt(d['overshoot_pct'])} | "
-            f"{_fmt(d['u_min_V'], 3)} / {_fmt(d['u_max_V'], 3)} | "
-            f"{_fmt(d['chatter_tv_V_per_s'])} | {_fmt(d['K_mean_V'], 3)} / "
-            f"{_fmt(d['K_max_V'], 3)} |"
-        )
-    lines += [
-        "",
-        f"The conventional controller uses K = {ex['K_fixed_V']:.4f} V, the mean of the "
-        "variable gain measured on the proposed controller's sine test (the paper's rule), "
-        "and twice that for `smc2x`.",
-        "",
-        "## The rig (Figs. 2 and 3)",
-        "",
-        f"Constant-velocity PI runs give a breakaway-side level of "
-        f"{fm['positive_threshold_V']:+.3f} V for positive and {fm['negative_threshold_V']:+.3f} V "
-        "for negative velocities (the paper: ≈ +0.4 V and a smaller negative threshold). "
-        "Under 100 mV open loop the slide moves "
-        f"{ex['open_loop_100mV']['final_displacement_um']:.3f} µm and stays (spring-like "
-        "presliding, Fig. 3).",
-        "",
-        f"![Fig. 2]({figs['fig02']})",
-        "",
-        f"![Fig. 3]({figs['fig03']})",
-        "",
-        "## Variable switching gain: which samples are paired",
-        "",
-        "Eq. (15) as printed pairs u[k−1] with u_m[k−1] = Ĵθ̈[k−1] + F̂[k−1]; θ̈[k−1] comes "
-        "from positions that have not yet felt u[k−1] (nor, with the computation delay, "
-        "u[k−2]), so the switching part of u reappears in |u − u_m| and the gain winds up "
-        "(`vgsmc_literal` rows). The causal pairing compares the latest acceleration estimate "
-        "with the torque that produced it; with the Kalman front end (the paper's θ, θ̇ "
-        "estimates) that is the torque applied over the last sample. K then tracks "
-        "|J̃θ̈ + F̃| as the paper's eq. (13) argues, and stays bounded.",
-        "",
-        "## Figures",
-        "",
-    ]
-    for key, path in figs.items():
-        if key in ("fig02", "fig03"):
-            continue
-        label = PAPER_FIGURES.get(key, "Beyond the paper")
-        lines += [f"### {label} — `{key}`", "", f"![{label}: {key}]({path})", ""]
-    lines += [
-        "## Why the steps overshoot",
-        "",
-        "Eq. (18) holds on the surface S = 0. A step starts off it: S jumps to 2λĴe0 while "
-        "∫e = 0, and K sgn(S) drives S back to zero. On the way ∫e grows, and on S = 0 "
-        "(ė + 2λe + λ²∫e = 0) the error must change sign to unwind it. The same overshoot "
-        "appears on an ideal frictionless plant with a perfect model "
-        f"({ex['ideal_step_overshoot_pct']['Kmean']:.1f} % at the study's K, "
-        f"{ex['ideal_step_overshoot_pct']['K0']:.1f} % at K = 0), so it is a property of the "
-        "surface with its integral term, not of the rig. The paper's Figs. 7–8 may have "
-        "used a smoothed command or a reset integral; it does not say.",
-        "",
-        "## Beyond the paper: estimator and robustness",
-        "",
-        "The paper estimates θ and θ̇ with a Kalman filter; ours models the friction error "
-        "as white torque noise. An alternative gives the filter an input-disturbance state "
-        "(a random walk), so that θ̂̈ follows the true acceleration and K = |u − Ĵθ̂̈ − F̂| "
-        "measures J̃θ̈ + F̃ directly. Rows `vgsmcds`/`smcds` repeat the sine test with it "
-        f"(conventional K = {ex['K_fixed_disturbance_state_V']:.4f} V, the mean of that "
-        "variable gain; both controllers always share the estimator). Rows `*_5um_*` repeat "
-        f"the sine at 5 µm. Rows `*_payload` run the same controllers on a rig whose slide "
-        f"carries {ex['payload_kg']:g} kg more: the Kalman model's flexure mode (ζ = 0.002) "
-        "is then mistuned, and the rms error shows how fragile a model-based estimate of a "
-        "lightly damped mode is. On our tests the disturbance state was no better with "
-        "identified friction and less robust to payload, so it is not the default.",
-        "",
-        "## Beyond the paper: boundary layer",
-        "",
-        "The rows `vgsmcbl_*` replace sgn(S) by sat(S/(Ĵφ)) with φ = "
-        f"{BOUNDARY_LAYER:g} rad/s. Compare their chatter index and high-frequency power share "
-        "with the pure-sign rows: on this rig the lightly damped flexure (126 Hz, ζ = 0.002) "
-        "is excited by sign switching, and the boundary layer is what removes the chatter.",
-        "",
-        "## What this does not show",
-        "",
-        "- The rig is a model: the friction values, amplifier gain, interferometer and noise "
-        "were chosen (each with its reason in `default.toml`) to match what the paper reports "
-        "of its rig, not measured on it.",
-        "- The paper does not give λ, η or the Kalman tuning; the values used are in "
-        "`default.toml` (λ = "
-        f"{tb.design.lam:g} 1/s, η = {tb.design.eta:g} V).",
-        "",
-    ]
-    return "\n".join(lines)

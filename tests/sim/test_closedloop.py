@@ -259,3 +259,20 @@ def test_closed_loop_rejects_bad_arguments(tb):
         loop.run(n_steps=0)
     with pytest.raises(ValueError, match="x0"):
         loop.run(n_steps=10, x0=np.zeros(3))
+
+
+def test_result_as_python_control_time_response():
+    """SimResult -> control.TimeResponseData: signals aligned on the sample instants."""
+    from smcdesign.rig import Testbed
+    from smcdesign.sim.references import Sine
+
+    tb = Testbed.load()
+    res = tb.run(tb.smc(gain="fixed", K=0.02, kalman=False), Sine(1e-6, 5.0), 0.01)
+    tr = res.to_timeresponse()
+    n = res.u.size
+    assert tr.time.shape == (n,) and np.array_equal(tr.time, res.sample_times)
+    assert list(tr.output_labels[:3]) == ["position", "velocity", "friction"]
+    k = list(tr.output_labels).index("y")
+    assert np.array_equal(tr.outputs[k], res.signals["y"])
+    assert np.array_equal(tr.inputs[0] if tr.inputs.ndim == 2 else tr.inputs, res.u)
+    assert tr.states.shape == (len(res.states), n)
