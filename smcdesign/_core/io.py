@@ -43,15 +43,32 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def _current_umask() -> int:
+    """The process umask (read from /proc where available, else set-and-restore)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + ``os.replace``).
 
-    A failure leaves any existing file untouched and no partial file behind.
+    A failure leaves any existing file untouched and no partial file behind. The file gets
+    the permissions a plain ``open(path, "w")`` would give (0666 minus the umask: 0644 under
+    the usual 022), not the 0600 of the temporary file.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_current_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
