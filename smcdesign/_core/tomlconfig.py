@@ -7,7 +7,6 @@ with typed accessors (numbers reject booleans and strings, booleans reject strin
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -172,7 +171,3 @@ class Table:
             label = f"[{self.name}] " if self.name else "top level: "
             raise ConfigError(f"{self.src}: {label}unknown key(s): {', '.join(extra)}")
 
-
-def finite_or_none(x: float) -> float | None:
-    """``x`` when finite, else ``None`` (JSON has no inf/NaN)."""
-    return x if math.isfinite(x) else None

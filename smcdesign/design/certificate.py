@@ -82,8 +82,7 @@ class RobustCertificate:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (M omitted)."""
-        def fin(x: float) -> float | None:
-            return float(x) if math.isfinite(x) else None
+        from smcdesign._core.io import json_safe as fin
 
         return {
             "feasible": self.feasible,
