@@ -54,6 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from smcdesign._core.tomlconfig import Table, read_toml
+from smcdesign.controllers.registry import REQUIRED
 from smcdesign.errors import ConfigError
 from smcdesign.friction import FrictionModel, friction_from_dict
 from smcdesign.plants import PLANTS, PlantModel, plant_from_dict
@@ -67,7 +68,7 @@ __all__ = [
     "default_config_path",
     "translate_legacy",
     "CONTROLLER_KINDS",
-    "CONTROLLER_OPTIONS",
+    "CONTEXT_NUMBERS",
     "TOP_LEVEL",
 ]
 
@@ -78,43 +79,41 @@ TOP_LEVEL = ("name", "duration", "seed", "rig", "nominal", "controller", "refere
 #: Controller kinds the schema accepts (built by :mod:`smcdesign.controllers.registry`).
 CONTROLLER_KINDS = ("vgsmc", "smc", "pid")
 
-_SMC_NUMBERS = {"lam": ("1/s", True), "eta": ("V", False), "phi": ("rad/s", False),
-                "K": ("V", False), "K_max": ("V", True),
-                "kalman_process_noise": ("N·m", True), "kalman_measurement_noise": ("m", True),
-                "kalman_disturbance_noise": ("N·m", False)}
-#: Options of each controller kind: number options (unit, strictly positive), booleans,
-#: choices and names. Checked here so that every command refuses a typo the same way.
-CONTROLLER_OPTIONS: dict[str, dict[str, Any]] = {
-    "vgsmc": {"numbers": {k: v for k, v in _SMC_NUMBERS.items() if k != "K"},
-              "booleans": ("kalman",), "choices": {"pairing": ("causal", "literal")},
-              "names": ("name",)},
-    "smc": {"numbers": {k: v for k, v in _SMC_NUMBERS.items() if k != "K_max"},
-            "booleans": ("kalman",), "choices": {}, "names": ("name",)},
-    "pid": {"numbers": {"kp": ("V/m", True), "ki": ("V/(m·s)", False),
-                        "kd": ("V·s/m", False), "tf": ("s", False)},
-            "booleans": ("feedforward",), "choices": {}, "names": ("name",)},
-}
+#: ``[controller]`` keys that set the design values every controller kind is built with
+#: (:class:`~smcdesign.controllers.registry.ControllerContext`): unit, strictly positive.
+CONTEXT_NUMBERS = {"lam": ("1/s", True), "eta": ("V", False), "phi": ("drive units/s", False),
+                   "kalman_process_noise": ("N or N·m", True),
+                   "kalman_measurement_noise": ("m", True),
+                   "kalman_disturbance_noise": ("N or N·m per sample", False)}
 
 
 def _controller_table(t: Table) -> dict[str, Any]:
-    """``kind`` and the options of that kind, each type-checked; unknown keys refused."""
+    """``kind``, the context's design values and that kind's own options (declared by the
+    controller kind in :data:`smcdesign.controllers.registry.CONTROLLERS`), each type-checked
+    before anything runs; unknown keys refused."""
+    from smcdesign.controllers.registry import controller_options
+
     kind = t.choice("kind", "vgsmc", CONTROLLER_KINDS)
-    spec = CONTROLLER_OPTIONS[kind]
+    options = {o.name: o for o in controller_options(kind)}
     out: dict[str, Any] = {"kind": kind}
     for key in list(t.data):
         if key == "kind":
             continue
-        if key in spec["numbers"]:
-            unit, pos = spec["numbers"][key]
+        if key in CONTEXT_NUMBERS:
+            unit, pos = CONTEXT_NUMBERS[key]
             out[key] = t.number(key, None, unit, positive=pos, nonneg=not pos)
-        elif key in spec["booleans"]:
+        elif key == "kalman":
             out[key] = t.boolean(key, False)
-        elif key in spec["choices"]:
-            out[key] = t.choice(key, "", spec["choices"][key])
-        elif key in spec["names"]:
+        elif key == "name" and key in options:  # names the exported C function: identifier
             out[key] = t.name_string(key, kind)
-    if kind == "pid" and "kp" not in out:
-        raise ConfigError(f"{t.where('kp')}: missing (a number [V/m]) for kind = 'pid'")
+        elif key in options:
+            try:
+                out[key] = options[key].check(kind, t.get(key))
+            except ValueError as exc:
+                raise ConfigError(f"{t.where(key)}: {exc}") from None
+    missing = [o.name for o in options.values() if o.default is REQUIRED and o.name not in out]
+    if missing:
+        raise ConfigError(f"{t.where(missing[0])}: missing (required for kind = {kind!r})")
     t.finish()
     return out
 

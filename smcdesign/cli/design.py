@@ -55,7 +55,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 def _cmd_gains(args: argparse.Namespace) -> int:
     """``smcdesign gains``: gain table to ``--out`` (.csv, .json or .h)."""
     from smcdesign.design import gain_table
-    from smcdesign.export.ccode import write_gain_table
+    from smcdesign.export.tables import write_gain_table
 
     out = Path(args.out)
     if out.suffix.lower() not in _GAIN_SUFFIXES:

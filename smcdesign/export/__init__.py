@@ -5,11 +5,13 @@ from smcdesign.export.ccode import (
     ControllerCode,
     compile_c,
     find_c_compiler,
+    generate_controller_c,
+    harness_source,
+)
+from smcdesign.export.tables import (
     gain_table_csv,
     gain_table_header,
     gain_table_json,
-    generate_controller_c,
-    harness_source,
     write_gain_table,
 )
 

@@ -1,10 +1,5 @@
-"""Export: gain tables (CSV, JSON, C header) and C code of the controller step.
+"""Export: C code of the controller step, and compiling it.
 
-* :func:`write_gain_table` writes a :class:`~smcdesign.design.gaintable.GainTable` by file suffix:
-  ``.csv`` (``#`` metadata lines, then one row per operating condition; units in the
-  column names), ``.json`` (metadata — package version, sha256 of the plant/friction
-  parameters — units, axes and rows) or ``.h`` (C99 header: ``static const`` arrays and a
-  documented ``static inline`` nearest-neighbour lookup).
 * :func:`generate_controller_c` generates the controller step (xc, y, ref) → (xc_next, v,
   log) with CasADi's ``CodeGenerator`` (self-contained C99, ``with_header``): for the SMC
   this is the variable gain, the sliding surface, the LuGre friction observer and the
@@ -14,17 +9,14 @@
 * :func:`compile_c` compiles C sources with the system compiler (``cc``), ``-std=c99 -Wall
   -Werror -pedantic`` by default — the generated code needs no warning exceptions.
 
-All files are written atomically (:mod:`smcdesign._core.io`).
+The gain tables (CSV, JSON, C header) are exported by :mod:`smcdesign.export.tables`. All
+files are written atomically (:mod:`smcdesign._core.io`).
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import math
 import os
-import re
 import shutil
 import subprocess
 import tempfile
@@ -37,13 +29,9 @@ import casadi as ca
 from smcdesign import __version__
 from smcdesign._core.io import atomic_write_text, json_safe
 from smcdesign.controllers.base import DiscreteController
-from smcdesign.design.gaintable import GAIN_COLUMNS, GainTable
+from smcdesign.export._common import _ident
 
 __all__ = [
-    "gain_table_csv",
-    "gain_table_json",
-    "gain_table_header",
-    "write_gain_table",
     "ControllerCode",
     "generate_controller_c",
     "study_controller_c",
@@ -59,169 +47,7 @@ C_FLAGS = ("-std=c99", "-O2", "-Wall", "-Werror", "-pedantic", "-ffp-contract=of
 
 _CASADI_VERSION = str(getattr(ca, "__version__", "unknown"))
 
-#: Columns that are grid axes (not tabulated values).
-_AXES = ("payload_kg", "amplitude_m", "frequency_hz")
-#: Columns of the lookup struct of the C header.
-_STRUCT = ("lambda_per_s", "phi_rad_per_s", "eta_V", "K_fixed_V", "K_mean_V", "K_peak_V")
 
-
-def _ident(text: str) -> str:
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", text):
-        raise ValueError(f"not a valid C identifier: {text!r}")
-    return text
-
-
-# ---------------------------------------------------------------------------------------
-# gain table
-# ---------------------------------------------------------------------------------------
-def gain_table_csv(table: GainTable) -> str:
-    """CSV text: ``# key: value`` metadata lines, a header row, one row per condition."""
-    buf = io.StringIO()
-    md = table.metadata
-    for key in ("package", "version", "study", "parameter_sha256", "sample_time_s",
-                "gain_law", "pairing", "t_final_s", "t_start_s", "reference_mode"):
-        if key in md:
-            buf.write(f"# {key}: {md[key]}\n")
-    buf.write("# units: " + ", ".join(f"{k} [{u}]" for k, u in GAIN_COLUMNS.items()) + "\n")
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(list(GAIN_COLUMNS))
-    for r in table.rows:
-        w.writerow([repr(float(getattr(r, k))) for k in GAIN_COLUMNS])
-    return buf.getvalue()
-
-
-def gain_table_json(table: GainTable) -> str:
-    """JSON text of :meth:`GainTable.to_dict` (non-finite numbers → null)."""
-    return json.dumps(json_safe(table.to_dict()), indent=2, sort_keys=False) + "\n"
-
-
-def _c_double(x: float) -> str:
-    if math.isnan(x):
-        return "NAN"
-    if math.isinf(x):
-        return "INFINITY" if x > 0 else "(-INFINITY)"
-    s = repr(float(x))
-    if "e" not in s and "." not in s and "inf" not in s:
-        s += ".0"
-    return s
-
-
-def _c_array(name: str, size: str, values: Sequence[float]) -> str:
-    body = ", ".join(_c_double(v) for v in values)
-    return f"static const double {name}[{size}] = {{{body}}};\n"
-
-
-def gain_table_header(table: GainTable, *, prefix: str = "smc_gains") -> str:
-    """C99 header with the table as ``static const`` arrays and an inline lookup.
-
-    The values are written with 17 significant digits (exact double round trip).
-    """
-    p = _ident(prefix)
-    P = p.upper()
-    md = table.metadata
-    n = (len(table.payload_kg), len(table.amplitude_m), len(table.frequency_hz))
-    rows = len(table.rows)
-    if rows != n[0] * n[1] * n[2]:
-        raise ValueError(f"gain table has {rows} rows, expected {n[0] * n[1] * n[2]}")
-    values = {k: [float(getattr(r, k)) for r in table.rows] for k in GAIN_COLUMNS}
-    need_math = any(not math.isfinite(v) for vs in values.values() for v in vs)
-    out = io.StringIO()
-    out.write(
-        f"/* {p}.h: gain table of the sliding mode controller.\n"
-        f" *\n"
-        f" * Generated by smcdesign {md.get('version', __version__)} from study "
-        f"'{md.get('study', '?')}'.\n"
-        f" * sha256 of the plant/friction parameters: {md.get('parameter_sha256', '?')}\n"
-        f" * Sample time {md.get('sample_time_s', '?')} s; gain law "
-        f"{md.get('gain_law', '?')} ({md.get('pairing', '?')} pairing).\n"
-        f" *\n"
-        f" * Grid: payload [kg] x sine amplitude [m] x frequency [Hz]; the value arrays are\n"
-        f" * row-major over (payload, amplitude, frequency), frequency fastest:\n"
-        f" *   index = (i_payload * {P}_N_AMPLITUDE + i_amplitude) * {P}_N_FREQUENCY"
-        f" + i_frequency\n"
-        f" * Units: " + ", ".join(f"{k} [{u}]" for k, u in GAIN_COLUMNS.items()) + ".\n"
-        f" * K_mean_V, K_peak_V, rms_error_nm, max_error_nm are simulated statistics.\n"
-        f" */\n"
-        f"#ifndef {P}_H\n#define {P}_H\n\n#include <stddef.h>\n"
-    )
-    if need_math:
-        out.write("#include <math.h>\n")
-    out.write(
-        f"\n#define {P}_VERSION \"{md.get('version', __version__)}\"\n"
-        f"#define {P}_SHA256 \"{md.get('parameter_sha256', '')}\"\n"
-        f"#define {P}_N_PAYLOAD {n[0]}\n#define {P}_N_AMPLITUDE {n[1]}\n"
-        f"#define {P}_N_FREQUENCY {n[2]}\n#define {P}_N_ROWS {rows}\n\n"
-    )
-    out.write("/* grid axes (increasing) */\n")
-    out.write(_c_array(f"{p}_payload_kg", f"{P}_N_PAYLOAD", table.payload_kg))
-    out.write(_c_array(f"{p}_amplitude_m", f"{P}_N_AMPLITUDE", table.amplitude_m))
-    out.write(_c_array(f"{p}_frequency_hz", f"{P}_N_FREQUENCY", table.frequency_hz))
-    out.write("\n/* tabulated values, one per grid point */\n")
-    for k, u in GAIN_COLUMNS.items():
-        if k in _AXES:
-            continue
-        out.write(f"/* {k} [{u}] */\n")
-        out.write(_c_array(f"{p}_{k}", f"{P}_N_ROWS", values[k]))
-    out.write("\n/** Recommended design at one grid point. */\ntypedef struct {\n")
-    for k in _STRUCT:
-        out.write(f"    double {k}; /* [{GAIN_COLUMNS[k]}] */\n")
-    out.write(f"}} {p}_t;\n\n")
-    out.write(
-        f"/**\n * Index of the entry of the increasing array grid[0..n-1] nearest to x\n"
-        f" * (ties go to the lower entry; x outside the grid clamps to an end).\n */\n"
-        f"static inline size_t {p}_nearest(const double *grid, size_t n, double x)\n{{\n"
-        f"    size_t i, best = 0;\n"
-        f"    for (i = 1; i < n; ++i) {{\n"
-        f"        double d_best = x - grid[best];\n"
-        f"        double d_i = x - grid[i];\n"
-        f"        if (d_best < 0.0) d_best = -d_best;\n"
-        f"        if (d_i < 0.0) d_i = -d_i;\n"
-        f"        if (d_i < d_best) best = i;\n"
-        f"    }}\n    return best;\n}}\n\n"
-        f"/**\n * Row index of the grid point nearest to (payload_kg [kg], amplitude_m [m],\n"
-        f" * frequency_hz [Hz]), each axis rounded independently.\n */\n"
-        f"static inline size_t {p}_index(double payload_kg, double amplitude_m, "
-        f"double frequency_hz)\n{{\n"
-        f"    size_t i = {p}_nearest({p}_payload_kg, {P}_N_PAYLOAD, payload_kg);\n"
-        f"    size_t j = {p}_nearest({p}_amplitude_m, {P}_N_AMPLITUDE, amplitude_m);\n"
-        f"    size_t k = {p}_nearest({p}_frequency_hz, {P}_N_FREQUENCY, frequency_hz);\n"
-        f"    return (i * {P}_N_AMPLITUDE + j) * {P}_N_FREQUENCY + k;\n}}\n\n"
-        f"/**\n * Recommended lambda [1/s], phi [rad/s], eta [V], fixed-K equivalent [V] and\n"
-        f" * the simulated mean/peak variable gain [V] at the tabulated operating\n"
-        f" * condition nearest to the arguments (no interpolation).\n */\n"
-        f"static inline {p}_t {p}_lookup(double payload_kg, double amplitude_m, "
-        f"double frequency_hz)\n{{\n"
-        f"    size_t r = {p}_index(payload_kg, amplitude_m, frequency_hz);\n"
-        f"    {p}_t g;\n"
-    )
-    for k in _STRUCT:
-        out.write(f"    g.{k} = {p}_{k}[r];\n")
-    out.write(f"    return g;\n}}\n\n#endif /* {P}_H */\n")
-    return out.getvalue()
-
-
-def write_gain_table(table: GainTable, path: str | os.PathLike[str], *,
-                     prefix: str = "smc_gains") -> Path:
-    """Write ``table`` as CSV, JSON or C header according to the suffix of ``path``."""
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if suffix == ".csv":
-        text = gain_table_csv(table)
-    elif suffix == ".json":
-        text = gain_table_json(table)
-    elif suffix == ".h":
-        text = gain_table_header(table, prefix=prefix)
-    else:
-        raise ValueError(
-            f"unsupported gain-table format {target.suffix!r} for {target}: use .csv, .json "
-            "or .h"
-        )
-    return atomic_write_text(target, text)
-
-
-# ---------------------------------------------------------------------------------------
-# controller C code
-# ---------------------------------------------------------------------------------------
 class ControllerCode:
     """Paths and layout of a generated controller (see :func:`generate_controller_c`)."""
 

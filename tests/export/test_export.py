@@ -23,10 +23,12 @@ from smcdesign.export.ccode import (
     C_FLAGS,
     compile_c,
     find_c_compiler,
+    generate_controller_c,
+)
+from smcdesign.export.tables import (
     gain_table_csv,
     gain_table_header,
     gain_table_json,
-    generate_controller_c,
     write_gain_table,
 )
 from smcdesign.sim import ClosedLoop
