@@ -106,12 +106,15 @@ def gain_table(study: StudyConfig, *, progress: Any = None) -> GainTable:
 
     For each (payload, amplitude, frequency): :func:`design_point` with the sine reference
     of that row, then :func:`simulate_design` for ``grid.t_final`` seconds (statistics from
-    ``grid.t_start``). ``progress`` is an optional callable ``(i, n)``.
+    ``grid.t_start``). ``progress``: ``True`` for a bar on stderr (when it is a terminal),
+    or a callable ``(i, n)`` (:func:`smcdesign._core.progress.track`).
     """
+    from smcdesign._core.progress import track
+
     g = study.grid
     combos = list(itertools.product(g.payload_kg, g.amplitude_m, g.frequency_hz))
     rows = []
-    for i, (pl, amp, fq) in enumerate(combos):
+    for pl, amp, fq in track(combos, progress, desc="gain table"):
         ref = Sine(amp, fq, mode=g.mode)  # type: ignore[arg-type]
         pt = design_point(study, payload_kg=pl, references=[ref], t_final=g.t_final)
         stats = simulate_design(pt, ref, study, t_final=g.t_final, t_start=g.t_start)
@@ -124,8 +127,6 @@ def gain_table(study: StudyConfig, *, progress: Any = None) -> GainTable:
             phase_margin_deg=math.nan if m is None else m.phase_margin_deg,
             flexure_hz=pt.lam.omega_flex / (2 * math.pi), **stats,
         ))
-        if progress is not None:
-            progress(i + 1, len(combos))
     meta = {
         "package": "smcdesign",
         "version": __version__,

@@ -106,6 +106,7 @@ def identify_rig(
     presliding_hold: float = 0.1,
     presliding_ramp: float = 0.6,
     dynamic_options: Mapping[str, Any] | None = None,
+    progress: Any = None,
 ) -> IdentifiedModel:
     """Measure → identify on any rig: the three virtual experiments, then the three fits.
 
@@ -141,7 +142,11 @@ def identify_rig(
         Options of :class:`~smcdesign.identification.DynamicFrictionFit` (``max_iter``,
         ``tol``, ``shooting_interval``, ...). Whether that fit converged is in
         ``dynamic_fit["success"]`` and ``["message"]`` of the result.
+    progress : bool or callable, optional
+        Progress over the six stages (three experiments, three fits): ``True`` for a bar on
+        stderr when it is a terminal, or a callable ``(i, n)``.
     """
+    from smcdesign._core.progress import Stages
     from smcdesign.identification import DriveFit, DynamicFrictionFit, StaticFrictionFit
     from smcdesign.rig.experiments import (
         Instrument,
@@ -157,19 +162,27 @@ def identify_rig(
         return Instrument(quantization=q, noise_std=noise,
                           torque_noise_std=force_noise_std if torque else 0.0, seed=seed + k)
 
+    stages = Stages(progress, total=6, desc="identify")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sweep = constant_velocity_sweep(plant, T, inst(0, True),
                                         sweep_velocities(speeds[0], speeds[1], n_speeds),
                                         bandwidth_hz=sweep_bandwidth_hz)
+        stages.step("static fit")
         static = StaticFrictionFit(asymmetric=True, robust=True).fit(sweep)
+        stages.step("inertia experiment")
         traj = closed_loop_trajectory(plant, T, inst(2, True), duration=trajectory_duration)
+        stages.step("drive fit")
         drive = DriveFit().fit(traj)
         inertia = float(drive.params_["inertia"])
+        stages.step("presliding experiment")
         pre = presliding_experiment(plant, T, inst(1, False), hold=presliding_hold,
                                     ramp_time=presliding_ramp)
+        stages.step("dynamic fit")
         dyn = DynamicFrictionFit(static.params_, inertia, static_stderr=static.stderr_,
                                  **dict(dynamic_options or {})).fit(pre)
+        stages.step()
+    stages.close()
     msgs = tuple(str(w.message) for w in caught)
     return IdentifiedModel(
         friction=dyn.params_,

@@ -192,7 +192,8 @@ def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> floa
 
 
 def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
-              quick: bool = False, nominal: str = "identified") -> StudyResult:
+              quick: bool = False, nominal: str = "identified",
+              progress: Any = None) -> StudyResult:
     """Run the paper's study on the virtual testbed and write the report to ``out_dir``.
 
     Parameters
@@ -207,7 +208,13 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         Where the controllers' F̂ and Ĵ come from: ``"identified"`` runs the virtual
         experiments and fits (:func:`smcdesign.rig.identify.identify_testbed`) first, as on a
         real rig; ``"config"`` uses the hand estimate in the testbed's ``[nominal]`` table.
+    progress : bool or callable, optional
+        ``True``: a progress bar over the study's stages on stderr (when it is a terminal);
+        a callable ``(i, n)`` is called after each stage (:class:`smcdesign._core.progress.
+        Stages`).
     """
+    from smcdesign._core.progress import Stages
+
     # report.py imports this module (StudyResult, BOUNDARY_LAYER): import it here
     from smcdesign.study import plots
     from smcdesign.study.report import _report
@@ -215,6 +222,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     if nominal not in ("identified", "config"):
         raise ValueError(f"nominal must be 'identified' or 'config', got {nominal!r}")
     tb = testbed or Testbed.load()
+    stages = Stages(progress, total=5, desc="reproduce")
     out = Path(out_dir)
     figs = out / "figures"
     result = StudyResult()
@@ -233,6 +241,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         result.extra["identification"] = {
             "warnings": list(ident.warnings),
         }
+    stages.step("friction map")
     true_j = tb.mech.j_rot + (tb.mech.m1 + tb.mech.m2) * tb.mech.lead**2
     result.extra["controller_model"] = {
         "j_hat": tb.j_hat, "j_true": true_j,
@@ -266,7 +275,9 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         "max_displacement_um": float(np.max(np.abs(ol.slide_position)) * 1e6),
     }
 
+    stages.step("closed-loop experiments")
     runs, info = _experiment_set(tb)
+    stages.step("metrics and figures")
     result.extra.update(info)
     result.runs = runs
     for name, res in runs.items():
@@ -335,5 +346,8 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
 
     metrics_doc = result.to_dict()
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics_doc), indent=2) + "\n")
+    stages.step("report")
     atomic_write_text(out / "report.md", _report(result, tb, fig_paths))
+    stages.step()
+    stages.close()
     return result
