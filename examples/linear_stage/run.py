@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> dict:
     ident = identify_rig(rig.plant, rig.T, rig.instruments, speeds=(2e-4, 0.05),
                          n_speeds=6 if args.quick else 10, force_noise_std=0.02,
                          trajectory_duration=1.0 if args.quick else 3.0, seed=3,
+                         trajectory_amplitudes=(2e-3, 6e-4, 6e-4),  # m: a 4 mm stroke
                          presliding_hold=0.03 if args.quick else 0.1,
                          presliding_ramp=0.2 if args.quick else 0.6,
                          # the fitted LuGre cannot match GMS presliding exactly; IPOPT

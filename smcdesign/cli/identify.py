@@ -11,19 +11,26 @@
 
 All take ``--scale SIGNAL=FACTOR`` (repeatable) to convert file units to SI, e.g.
 ``--scale velocity=1e-6`` for µm/s, and ``--quiet``. The fits are the library's
-(:mod:`smcdesign.identification`); nothing is written unless the fit succeeds, the plot is
-rendered before anything is written, and both files are written atomically
-(:meth:`~smcdesign.identification.base.FitResult.save_with_plot`).
+(:mod:`smcdesign.identification`). Before anything is read, the outputs are checked
+(:func:`smcdesign.cli.check_outputs`: not an input — DATA, ``--static`` —, their folder
+exists), the ``--plot`` format is known and the column options name different columns.
+Nothing is written unless the fit succeeds and passes the plausibility checks of
+:mod:`smcdesign.identification.sanity`; ``--force`` (static, drive) writes such a fit
+anyway, listing the reasons in the JSON's ``"forced"``. The plot and the JSON are both
+rendered first, then written all or nothing, the JSON last
+(:func:`smcdesign.cli.write_files`).
 """
 
 from __future__ import annotations
 
 import argparse
+import io
+import json
 import math
 from pathlib import Path
 from typing import Any
 
-from smcdesign.cli import add_output_options, summary
+from smcdesign.cli import OUT_FOLDER_NOTE, add_output_options, check_outputs, summary, write_files
 
 __all__ = ["register"]
 
@@ -71,44 +78,72 @@ def _check_plot_format(plot: str) -> None:
         )
 
 
-def _check_paths(args: argparse.Namespace) -> None:
+def _check_paths(args: argparse.Namespace, columns: dict[str, str]) -> None:
+    """Output names, plot format, distinct columns, and outputs that are not inputs."""
     out = Path(args.out)
     if out.suffix.lower() != ".json":
         raise ValueError(f"--out must name a .json file, got {args.out!r}")
-    if out.is_dir():
-        raise ValueError(f"--out {args.out!r} is a directory")
     if args.plot is not None:
-        if Path(args.plot).resolve() == out.resolve():
-            raise ValueError("--plot and --out must be different files")
         _check_plot_format(args.plot)
-    data = Path(args.data).resolve()
-    if data in (out.resolve(), Path(args.plot).resolve() if args.plot else None):
-        raise ValueError("the output would overwrite the data file")
+    seen: dict[str, str] = {}
+    for option, column in columns.items():
+        if column in seen:
+            raise ValueError(f"{seen[column]} and {option} name the same column {column!r}")
+        seen[column] = option
+    check_outputs([("--out", args.out), ("--plot", args.plot)],
+                  [("DATA", args.data), ("--static", getattr(args, "static", None))])
 
 
-def _finish(result: Any, args: argparse.Namespace, what: str) -> int:
-    """Write the fit JSON (and plot), then print the one-line summary ``what``."""
-    _json, plot = result.save_with_plot(args.out, args.plot)
-    written = f"{args.out}" + (f" and {plot}" if plot is not None else "")
-    summary(args, f"wrote {written}: {what}")
+def _finish(result: Any, args: argparse.Namespace, what: str,
+            forced: list[str] | None = None) -> int:
+    """Render the plot and the fit JSON, write both (JSON last), print the summary ``what``.
+
+    ``forced``: reasons the fit was refused and written anyway (``--force``), stored in the
+    JSON as ``"forced"``.
+    """
+    from smcdesign._core.io import json_safe
+
+    files: list[tuple[str, bytes]] = []
+    if args.plot is not None:
+        fmt = Path(args.plot).suffix.lstrip(".").lower()
+        buf = io.BytesIO()
+        try:
+            result.plot().savefig(buf, format=fmt, dpi=110)
+        except ValueError as exc:
+            raise ValueError(f"{args.plot}: {exc}") from None
+        files.append((args.plot, buf.getvalue()))
+    payload = result.to_dict()
+    if forced:
+        payload["forced"] = list(forced)
+    text = json.dumps(json_safe(payload), indent=2, allow_nan=False) + "\n"
+    files.append((args.out, text.encode("utf-8")))
+    write_files(files)
+    written = f"{args.out}" + (f" and {args.plot}" if args.plot is not None else "")
+    summary(args, f"wrote {written}: {what}" + (" (forced)" if forced else ""))
     return 0
+
+
+def _fit(estimator: Any, data: Any, force: bool) -> Any:
+    """``estimator.fit(data)``; with ``--force`` refusals become recorded warnings."""
+    return estimator.fit(data, force=True) if force else estimator.fit(data)
 
 
 def _cmd_static(args: argparse.Namespace) -> int:
     from smcdesign.identification.data import load_data
     from smcdesign.identification.static import StaticFrictionFit
 
-    _check_paths(args)
+    _check_paths(args, {"--velocity-col": args.velocity_col, "--force-col": args.force_col})
     scale = _parse_scale(args.scale, ("velocity", "force"))
     data = load_data(
         args.data, {"velocity": args.velocity_col, "force": args.force_col}, scale=scale
     )
-    fit = StaticFrictionFit(asymmetric=args.asymmetric, robust=args.robust).fit(data)
+    est = StaticFrictionFit(asymmetric=args.asymmetric, robust=args.robust)
+    fit = _fit(est, data, args.force)
     r: Any = fit.result_
     p = r.params
     return _finish(r, args, f"static fit of {r.n} points: Fc={p.fc:.6g} Fs={p.fs:.6g} "
                             f"vs={p.vs:.6g} sigma2={p.sigma2:.6g}, RMSE {r.rmse:.3g}, "
-                            f"R2 {r.r2:.6f}")
+                            f"R2 {r.r2:.6f}", getattr(fit, "forced_", None))
 
 
 def _cmd_dynamic(args: argparse.Namespace) -> int:
@@ -116,7 +151,8 @@ def _cmd_dynamic(args: argparse.Namespace) -> int:
     from smcdesign.identification.dynamic import DynamicFrictionFit
     from smcdesign.identification.static import StaticFrictionResult
 
-    _check_paths(args)
+    _check_paths(args, {"--time-col": args.time_col, "--input-col": args.input_col,
+                        "--position-col": args.position_col})
     inertia = _positive(args.inertia, "--inertia [kg·m²]")
     static, stderr = StaticFrictionResult.load_params(args.static)
     scale = _parse_scale(args.scale, ("time", "input", "position"))
@@ -142,31 +178,52 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     from smcdesign.identification.data import load_data
     from smcdesign.identification.drive import DriveFit
 
-    _check_paths(args)
+    _check_paths(args, {"--time-col": args.time_col, "--position-col": args.position_col,
+                        "--force-col": args.force_col})
     scale = _parse_scale(args.scale, ("time", "position", "force"))
     data = load_data(
         args.data,
         {"time": args.time_col, "position": args.position_col, "force": args.force_col},
         scale=scale,
     )
-    fit = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric").fit(data)
+    est = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric")
+    fit = _fit(est, data, args.force)
     r: Any = fit.result_
+    forced = list(getattr(fit, "forced_", None) or [])
+    if not r.success:  # rank-deficient: the parameters are arbitrary along some directions
+        if not args.force:
+            from smcdesign.errors import FitError
+
+            raise FitError(f"drive fit refused: {r.message}; --force writes it anyway")
+        forced.append(r.message)
     p = r.params
     return _finish(r, args, f"drive fit of {r.n} samples: J={p['inertia']:.6g} "
                             f"b={p['viscous']:.6g} Fc={p['coulomb']:.6g} "
-                            f"offset={p['offset']:.6g}, condition {r.condition_number:.3g}")
+                            f"offset={p['offset']:.6g}, condition {r.condition_number:.3g}",
+                   forced)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("data", metavar="DATA", help="data file (.csv with header, .npz, .mat)")
     add_output_options(p, metavar="FIT.json",
-                       out_help="fit JSON to write (parameters in SI units, listed in it)")
+                       out_help="fit JSON to write (parameters in SI units, listed in it); "
+                       f"{OUT_FOLDER_NOTE}")
     p.add_argument("--plot", metavar="FILE.png",
-                   help="also plot data, fit and residuals (format from the suffix)")
+                   help="also plot data, fit and residuals (format from the suffix; written "
+                   "together with the JSON, or neither)")
     p.add_argument(
         "--scale", action="append", metavar="SIGNAL=FACTOR",
         help="multiply a signal by FACTOR to get SI units, e.g. velocity=1e-6 for µm/s "
         "(repeatable)",
+    )
+
+
+def _force_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--force", action="store_true",
+        help="write a fit that fails the plausibility checks (too few speeds, sign-reversed "
+        "or all-zero force, values beyond ±1e12 SI, a parameter on its bound or of the wrong "
+        'sign) anyway: the reasons are warned and listed in the JSON\'s "forced"',
     )
 
 
@@ -191,6 +248,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                     help="friction torque column [N·m] (after --scale)")
     ps.add_argument("--asymmetric", action="store_true", help="fit each velocity side separately")
     ps.add_argument("--robust", action="store_true", help="Huber loss (robust to outliers)")
+    _force_option(ps)
     ps.set_defaults(func=_cmd_static)
 
     pd = what.add_parser(
@@ -224,4 +282,5 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--asymmetric", action="store_true",
         help="one Coulomb level per direction (then no separate offset)",
     )
+    _force_option(pv)
     pv.set_defaults(func=_cmd_drive)

@@ -6,7 +6,11 @@
     smcdesign simulate  --config RUN.toml --out RUN.csv
 
 The work is done by :func:`smcdesign.study.run.run_study` and
-:meth:`smcdesign.rig.testbed.Rig.run`.
+:meth:`smcdesign.rig.testbed.Rig.run`. Before anything runs the outputs are checked
+(:func:`smcdesign.cli.check_outputs`): ``simulate --out`` is neither ``--config`` nor the
+bundled configuration every config falls back to, and its folder exists; ``reproduce --out``
+is a folder (created if missing, its parent must exist), not an existing file, and none of
+the files it writes is the configuration it reads.
 """
 
 from __future__ import annotations
@@ -15,16 +19,37 @@ import argparse
 import json
 from pathlib import Path
 
-from smcdesign.cli import add_output_options, description, summary
+from smcdesign.cli import (
+    OUT_FOLDER_NOTE,
+    add_output_options,
+    check_outputs,
+    description,
+    refuse_overwriting_inputs,
+    summary,
+)
 
 __all__ = ["register"]
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     """``smcdesign reproduce``: the paper's Section 4 on the virtual testbed, into ``--out``."""
+    from smcdesign.config import default_config_path
     from smcdesign.rig.testbed import Testbed
     from smcdesign.study.run import run_study
 
+    out = Path(args.out)
+    inputs = [("--config", args.config), ("the bundled configuration", default_config_path())]
+    check_outputs([("--out", out)], inputs, folders=("--out",))
+    # the files reproduce writes into --out must not be the configuration either
+    written = [("--out", out / "report.md"), ("--out", out / "metrics.json")]
+    refuse_overwriting_inputs(written, inputs)
+    if args.config is not None:
+        cfg = Path(args.config).resolve()
+        for sub in ("figures", "identification"):
+            if (out / sub).resolve() in cfg.parents:
+                raise ValueError(f"--out {str(out)!r} would overwrite an input (--config "
+                                 f"{str(args.config)!r} is inside {str(out / sub)!r}, "
+                                 "which reproduce writes)")
     tb = Testbed.load(args.config) if args.config else None
     res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal)
     n_yes = sum(c["reproduced"] == "yes" for c in res.claims)
@@ -35,10 +60,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     """``smcdesign simulate``: one closed-loop run from ``--config``, one CSV row per sample."""
-    from smcdesign.config import load_config
+    from smcdesign.config import default_config_path, load_config
     from smcdesign.rig.testbed import Rig
     from smcdesign.sim.metrics import rms_error
 
+    check_outputs([("--out", args.out)],
+                  [("--config", args.config), ("the bundled configuration",
+                                               default_config_path())])
     res = Rig(load_config(args.config)).run()
     res.to_csv(args.out)
     s = res.signals
@@ -53,8 +81,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("reproduce", help="run the paper's Section 4 on the virtual testbed",
                        description=description(_cmd_reproduce))
     add_output_options(p, type=Path, metavar="DIR",
-                       out_help="output folder: report.md, metrics.json (SI units; errors "
-                       "in nm, commands in V), figures/, identification/")
+                       out_help="output folder (created if missing; its parent folder must "
+                       "exist; not an existing file): report.md, metrics.json (SI units; "
+                       "errors in nm, commands in V), figures/, identification/")
     p.add_argument("--config", type=Path, default=None, metavar="RIG.toml",
                    help="configuration TOML of a ball-screw rig (default: the bundled paper rig)")
     p.add_argument("--testbed", dest="config", type=Path, help=argparse.SUPPRESS)  # former name
@@ -71,5 +100,5 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_output_options(s, type=Path, metavar="RUN.csv",
                        out_help="CSV to write, one row per sample: t [s], plant states, "
                        "slide_position [m], friction and torque [N·m], controller signals "
-                       "(r, y [m]; v_cmd, K [V] ...)")
+                       f"(r, y [m]; v_cmd, K [V] ...); {OUT_FOLDER_NOTE}")
     s.set_defaults(func=_cmd_simulate)

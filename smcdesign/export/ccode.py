@@ -11,6 +11,12 @@
 
 The gain tables (CSV, JSON, C header) are exported by :mod:`smcdesign.export.tables`. All
 files are written atomically (:mod:`smcdesign._core.io`).
+
+This export bakes the gains in as constants and works in absolute positions: it is the
+reference of the simulator's step, not firmware (built with ``-Dcasadi_real=float`` the
+command at a 50 mm position is off by 0.22 V of a 0.26 V peak). The firmware export of the
+sliding mode controllers — params struct, init/reset/step, a float32 build with re-based
+positions, gain scheduling; ``smcdesign codegen`` — is :mod:`smcdesign.export.firmware`.
 """
 
 from __future__ import annotations
@@ -208,7 +214,8 @@ def study_controller_c(
     name: str | None = None,
     with_main: bool = True,
 ) -> ControllerCode:
-    """C code of the controller of a study's default design (``smcdesign codegen``).
+    """CasADi C code of the controller of a study's default design (the firmware export that
+    ``smcdesign codegen`` writes is :func:`smcdesign.export.firmware.study_firmware`).
 
     The design point is :func:`smcdesign.design.design_point` at the study's
     ``[analysis] payload_kg``; the metadata JSON also records the study name, its

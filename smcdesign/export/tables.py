@@ -3,8 +3,12 @@
 :func:`write_gain_table` writes a :class:`~smcdesign.design.gaintable.GainTable` by file suffix:
 ``.csv`` (``#`` metadata lines, then one row per operating condition; units in the column
 names), ``.json`` (metadata — package version, sha256 of the plant/friction parameters —
-units, axes and rows) or ``.h`` (C99 header: ``static const`` arrays and a documented
-``static inline`` nearest-neighbour lookup).
+units, axes and rows) or ``.h`` (C99 header: ``static const`` arrays, a documented ``static inline``
+nearest-neighbour lookup and a multilinear interpolation, ``<prefix>_interp``, which the
+firmware export's gain schedule calls, :mod:`smcdesign.export.firmware`).
+
+:func:`read_gain_table` reads the JSON back; :func:`interpolate_gains` is the Python twin of
+the C interpolation.
 
 All files are written atomically (:mod:`smcdesign._core.io`).
 """
@@ -18,23 +22,30 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from smcdesign import __version__
 from smcdesign._core.io import atomic_write_text, json_safe
-from smcdesign.design.gaintable import GAIN_COLUMNS, GainTable
-from smcdesign.export._common import _ident
+from smcdesign.design.gaintable import GAIN_COLUMNS, GainRow, GainTable
+from smcdesign.errors import DataError
+from smcdesign.export._common import _ident, c_double
 
 __all__ = [
     "gain_table_csv",
     "gain_table_json",
     "gain_table_header",
     "write_gain_table",
+    "read_gain_table",
+    "interpolate_gains",
+    "SCHEDULED_COLUMNS",
 ]
 
 #: Columns that are grid axes (not tabulated values).
 _AXES = ("payload_kg", "amplitude_m", "frequency_hz")
 #: Columns of the lookup struct of the C header.
 _STRUCT = ("lambda_per_s", "phi_rad_per_s", "eta_V", "K_fixed_V", "K_mean_V", "K_peak_V")
+#: Columns that :func:`interpolate_gains` (and ``<prefix>_interp`` in C) interpolate.
+SCHEDULED_COLUMNS = _STRUCT
 
 
 def gain_table_csv(table: GainTable) -> str:
@@ -58,15 +69,7 @@ def gain_table_json(table: GainTable) -> str:
     return json.dumps(json_safe(table.to_dict()), indent=2, sort_keys=False) + "\n"
 
 
-def _c_double(x: float) -> str:
-    if math.isnan(x):
-        return "NAN"
-    if math.isinf(x):
-        return "INFINITY" if x > 0 else "(-INFINITY)"
-    s = repr(float(x))
-    if "e" not in s and "." not in s and "inf" not in s:
-        s += ".0"
-    return s
+_c_double = c_double
 
 
 def _c_array(name: str, size: str, values: Sequence[float]) -> str:
@@ -159,8 +162,136 @@ def gain_table_header(table: GainTable, *, prefix: str = "smc_gains") -> str:
     )
     for k in _STRUCT:
         out.write(f"    g.{k} = {p}_{k}[r];\n")
-    out.write(f"    return g;\n}}\n\n#endif /* {P}_H */\n")
+    out.write("    return g;\n}\n\n")
+    out.write(_interp_source(p, P))
+    out.write(f"#endif /* {P}_H */\n")
     return out.getvalue()
+
+
+def _interp_source(p: str, P: str) -> str:
+    """C of ``<p>_bracket`` and ``<p>_interp`` (the twin of :func:`interpolate_gains`)."""
+    acc = "".join(f"            g.{k} += wt * {p}_{k}[r];\n" for k in _STRUCT)
+    zero = ", ".join("0.0" for _ in _STRUCT)
+    return (
+        f"/**\n * Bracket of x in the increasing array grid[0..n-1]: the lower index *i0 and"
+        f" the\n * weight *w in [0, 1] of the entry above it. x outside the grid (or NaN)"
+        f" clamps to\n * an end (w = 0 or 1); a one-point axis gives i0 = 0, w = 0.\n */\n"
+        f"static inline void {p}_bracket(const double *grid, size_t n, double x, "
+        f"size_t *i0,\n                                double *w)\n{{\n"
+        f"    size_t i = 0;\n"
+        f"    if (n < 2 || !(x > grid[0])) {{\n        *i0 = 0;\n        *w = 0.0;\n"
+        f"        return;\n    }}\n"
+        f"    if (x >= grid[n - 1]) {{\n        *i0 = n - 2;\n        *w = 1.0;\n"
+        f"        return;\n    }}\n"
+        f"    while (i + 2 < n && x >= grid[i + 1]) ++i;\n"
+        f"    *i0 = i;\n    *w = (x - grid[i]) / (grid[i + 1] - grid[i]);\n}}\n\n"
+        f"/**\n * The design at (payload_kg [kg], amplitude_m [m], frequency_hz [Hz]) by"
+        f" multilinear\n * interpolation over the grid (clamped to the grid on each axis). At"
+        f" a grid point\n * it returns the tabulated values exactly. This is what a gain"
+        f" schedule calls\n * (smcdesign.export.firmware: <name>_schedule).\n */\n"
+        f"static inline {p}_t {p}_interp(double payload_kg, double amplitude_m, "
+        f"double frequency_hz)\n{{\n"
+        f"    const size_t n[3] = {{{P}_N_PAYLOAD, {P}_N_AMPLITUDE, {P}_N_FREQUENCY}};\n"
+        f"    size_t i[3], c;\n    double w[3];\n    {p}_t g = {{{zero}}};\n"
+        f"    {p}_bracket({p}_payload_kg, n[0], payload_kg, &i[0], &w[0]);\n"
+        f"    {p}_bracket({p}_amplitude_m, n[1], amplitude_m, &i[1], &w[1]);\n"
+        f"    {p}_bracket({p}_frequency_hz, n[2], frequency_hz, &i[2], &w[2]);\n"
+        f"    for (c = 0; c < 8; ++c) {{\n"
+        f"        const double wt = ((c & 4u) ? w[0] : 1.0 - w[0])\n"
+        f"                          * ((c & 2u) ? w[1] : 1.0 - w[1])\n"
+        f"                          * ((c & 1u) ? w[2] : 1.0 - w[2]);\n"
+        f"        if (wt != 0.0) {{\n"
+        f"            const size_t a = i[0] + ((c & 4u) && n[0] > 1 ? 1u : 0u);\n"
+        f"            const size_t b = i[1] + ((c & 2u) && n[1] > 1 ? 1u : 0u);\n"
+        f"            const size_t f = i[2] + ((c & 1u) && n[2] > 1 ? 1u : 0u);\n"
+        f"            const size_t r = (a * n[1] + b) * n[2] + f;\n"
+        f"{acc}"
+        f"        }}\n    }}\n    return g;\n}}\n\n"
+    )
+
+
+def _bracket(grid: Sequence[float], x: float) -> tuple[int, float]:
+    n = len(grid)
+    if n < 2 or not x > grid[0]:
+        return 0, 0.0
+    if x >= grid[n - 1]:
+        return n - 2, 1.0
+    i = 0
+    while i + 2 < n and x >= grid[i + 1]:
+        i += 1
+    return i, (x - grid[i]) / (grid[i + 1] - grid[i])
+
+
+def interpolate_gains(table: GainTable, payload_kg: float, amplitude_m: float,
+                      frequency_hz: float) -> dict[str, float]:
+    """The design at an operating condition by multilinear interpolation over the grid.
+
+    The Python twin of ``<prefix>_interp`` of :func:`gain_table_header` (same operations in
+    the same order, so the C and Python values agree bit for bit): each axis is clamped to
+    the grid, the eight corners are weighted by the products of the axis weights, and a
+    grid point returns the tabulated values exactly.
+
+    Returns
+    -------
+    dict
+        :data:`SCHEDULED_COLUMNS` → value (λ [1/s], φ [rad/s], η [V], K_fixed [V],
+        K_mean [V], K_peak [V]).
+    """
+    axes = (table.payload_kg, table.amplitude_m, table.frequency_hz)
+    n = [len(a) for a in axes]
+    br = [_bracket(a, float(x)) for a, x in zip(axes, (payload_kg, amplitude_m,
+                                                       frequency_hz), strict=True)]
+    g = dict.fromkeys(_STRUCT, 0.0)
+    for c in range(8):
+        bits = ((c >> 2) & 1, (c >> 1) & 1, c & 1)
+        wt = 1.0
+        for ax, bit in enumerate(bits):
+            wa = br[ax][1] if bit else 1.0 - br[ax][1]
+            wt = wa if ax == 0 else wt * wa
+        if wt == 0.0:
+            continue
+        idx = [br[ax][0] + (1 if bits[ax] and n[ax] > 1 else 0) for ax in range(3)]
+        row = table.rows[(idx[0] * n[1] + idx[1]) * n[2] + idx[2]]
+        for k in _STRUCT:
+            g[k] += wt * float(getattr(row, k))
+    return g
+
+
+def read_gain_table(path: str | os.PathLike[str]) -> GainTable:
+    """Read a gain table written as JSON by :func:`write_gain_table` (``smcdesign gains
+    --out T.json``); ``null`` values become NaN.
+
+    Raises
+    ------
+    DataError
+        The file is not such a table (the message names the file and what is wrong).
+    """
+    src = Path(path)
+    if src.suffix.lower() != ".json":
+        raise DataError(f"{src}: a gain table is read from its JSON export (.json), got "
+                        f"{src.suffix!r}")
+    try:
+        d: Any = json.loads(src.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"{src}: not valid JSON ({exc})") from exc
+    try:
+        axes = d["axes"]
+        pay, amp, frq = (tuple(float(x) for x in axes[k])
+                         for k in ("payload_kg", "amplitude_m", "frequency_hz"))
+        rows = tuple(GainRow(**{k: math.nan if r[k] is None else float(r[k])
+                                for k in GAIN_COLUMNS}) for r in d["rows"])
+        meta = dict(d.get("metadata") or {})
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{src}: not a gain table ({type(exc).__name__}: {exc}); write one "
+                        "with `smcdesign gains --out T.json`") from exc
+    if len(rows) != len(pay) * len(amp) * len(frq):
+        raise DataError(f"{src}: {len(rows)} rows for a {len(pay)}x{len(amp)}x{len(frq)} grid")
+    for name, ax in (("payload_kg", pay), ("amplitude_m", amp), ("frequency_hz", frq)):
+        if not ax or any(not b > a for a, b in zip(ax, ax[1:], strict=False)):
+            raise DataError(f"{src}: axis {name} must be non-empty and increasing, got "
+                            f"{list(ax)}")
+    return GainTable(rows=rows, payload_kg=pay, amplitude_m=amp, frequency_hz=frq,
+                     metadata=meta)
 
 
 def write_gain_table(table: GainTable, path: str | os.PathLike[str], *,

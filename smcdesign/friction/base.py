@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.validate import fmt, positive, real
+from smcdesign.errors import NonFiniteStateError, SolverError
 from smcdesign.friction.stribeck import StribeckSide
 
 __all__ = [
@@ -268,9 +270,57 @@ def _check_finite_states(t: FloatArray, states: FloatArray, names: tuple[str, ..
     bad = np.argwhere(~np.isfinite(states))
     if bad.size:
         k, j = int(bad[0, 0]), int(bad[0, 1])
-        raise FloatingPointError(
+        raise NonFiniteStateError(
             f"state {names[j]} became non-finite at step {k} (t={t[k]:.6g} s)"
         )
+
+
+def _solver_reason(exc: RuntimeError) -> str:
+    """The integrator's own reason from a CasADi error (its last line, e.g. ``CVode returned
+    "CV_CONV_FAILURE"``)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    last = lines[-1] if lines else type(exc).__name__
+    m = re.search(r'CVode returned "(\w+)"', last)
+    return f"CVODES returned {m.group(1)}" if m else last
+
+
+def _integrate(model: FrictionModel, experiment: str, integ: ca.Function, x0: FloatArray,
+               par: FloatArray, describe: Any) -> FloatArray:
+    """Run the interval integrator over every column of ``par`` (one ``mapaccum`` call);
+    return the scaled states at the interval ends, shape (nx, n).
+
+    If the integrator fails (CasADi raises ``RuntimeError``), find the first failing interval
+    (chunks restarted from the last good state, halved down to one interval: the cost of the
+    run up to the failure plus a logarithmic search) and raise
+    :class:`~smcdesign.errors.SolverError` naming the model, the interval k, its times and
+    the inputs there, ``describe(k, x_k)`` (x_k the scaled state at its start).
+    """
+    n = par.shape[1]
+    try:
+        return np.asarray(integ.mapaccum("acc", n)(x0=x0, p=par)["xf"]).reshape(-1, n)
+    except RuntimeError as first:
+        exc: RuntimeError = first
+    lo, x, size = 0, np.asarray(x0, dtype=float), max(1, n // 16)
+    while lo < n:
+        hi = min(n, lo + size)
+        try:
+            xf = np.asarray(integ.mapaccum("acc", hi - lo)(x0=x, p=par[:, lo:hi])["xf"])
+        except RuntimeError as err:
+            exc = err
+            if hi - lo == 1:
+                raise SolverError(
+                    f"{model!r}.{experiment}: the CVODES integrator failed on interval {lo} "
+                    f"{describe(lo, x)}: {_solver_reason(exc)} (rtol={model.rtol:g}, "
+                    f"atol={model.atol:g})"
+                ) from None
+            size = max(1, (hi - lo) // 2)
+            continue
+        x = xf.reshape(-1, hi - lo)[:, -1]
+        lo = hi
+    # the failure did not recur interval by interval (should not happen): report the run
+    raise SolverError(
+        f"{model!r}.{experiment}: the CVODES integrator failed: {_solver_reason(exc)}"
+    ) from None
 
 
 class FrictionModel(ABC):
@@ -472,16 +522,32 @@ class FrictionModel(ABC):
         FrictionResponse
             z and friction force at ``t``. The integrator is adaptive (CVODES), so the
             accuracy does not depend on the spacing of ``t``.
+
+        Raises
+        ------
+        ValueError
+            Bad ``t``, ``v`` or ``z0`` (naming the field and index).
+        SolverError
+            The integrator failed (parameters or inputs it cannot handle, e.g. a stiffness
+            beyond its step control): the message names the model, the interval k, its times,
+            the velocities and the state at its start, and CVODES's reason.
+        NonFiniteStateError
+            A state became non-finite, naming the sample.
         """
         tt, sig = validate_time_series(t, v=v)
         vv = sig["v"]
         z0v = self._state0(z0)
         zs = self.deflection_scale()
         integ = _interval_integrator(self, "velocity", self.rtol, self.atol)
-        n = tt.size - 1
         par = np.vstack([np.diff(tt), vv[:-1], vv[1:]])
-        res = integ.mapaccum("acc", n)(x0=z0v / zs, p=par)
-        z = np.vstack([z0v, np.asarray(res["xf"]).T * zs])
+
+        def describe(k: int, x: FloatArray) -> str:
+            return (f"(t = {tt[k]:.6g} to {tt[k + 1]:.6g} s, v = {vv[k]:.6g} to "
+                    f"{vv[k + 1]:.6g}, state {self.state_names} = "
+                    f"{np.array2string(x * zs, precision=6)} at its start)")
+
+        xf = _integrate(self, "simulate_velocity", integ, z0v / zs, par, describe)
+        z = np.vstack([z0v, xf.T * zs])
         _check_finite_states(tt, z, self.state_names)
         fr = self.force(z, vv)
         return FrictionResponse(t=tt, v=vv, z=z[:, 0] if self.nz == 1 else z, force=fr)
@@ -517,6 +583,16 @@ class FrictionModel(ABC):
         -------
         MassResponse
             ``position``, ``velocity``, ``z`` and friction ``force`` at ``t``.
+
+        Raises
+        ------
+        ValueError
+            Bad ``t``, ``force``, ``mass`` or initial state (naming the field).
+        SolverError
+            The integrator failed: the message names the model, the interval k, its times,
+            the applied forces, the mass and the state at its start, and CVODES's reason.
+        NonFiniteStateError
+            A state became non-finite, naming the sample.
         """
         tt, sig = validate_time_series(t, force=force)
         fa = sig["force"]
@@ -532,9 +608,16 @@ class FrictionModel(ABC):
         n = tt.size - 1
         par = np.vstack([np.diff(tt), fa[:-1], fa[1:], np.full(n, float(mass))])
         xs0 = np.concatenate([[float(x0), float(v0)], z0v]) / scale
-        res = integ.mapaccum("acc", n)(x0=xs0, p=par)
-        states = np.vstack([xs0, np.asarray(res["xf"]).T]) * scale
-        _check_finite_states(tt, states, ("position", "velocity") + self.state_names)
+        names = ("position", "velocity") + self.state_names
+
+        def describe(k: int, x: FloatArray) -> str:
+            return (f"(t = {tt[k]:.6g} to {tt[k + 1]:.6g} s, force = {fa[k]:.6g} to "
+                    f"{fa[k + 1]:.6g}, mass = {float(mass):.6g}, state {names} = "
+                    f"{np.array2string(x * scale, precision=6)} at its start)")
+
+        xf = _integrate(self, "simulate_mass", integ, xs0, par, describe)
+        states = np.vstack([xs0, xf.T]) * scale
+        _check_finite_states(tt, states, names)
         z = states[:, 2:]
         fr = self.force(z, states[:, 1])
         return MassResponse(
@@ -589,5 +672,8 @@ def _interval_integrator(model: FrictionModel, kind: str, rtol: float, atol: flo
         dz, fr = model.rhs(x[2:] * zs, vel)
         ode = h * ca.vertcat(vel / xsc, (fa - fr) / m / vsc, dz / zs)
     dae = {"x": x, "p": par, "t": tau, "ode": ode}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    # failures are raised as SolverError (see _integrate): keep CVODES's and CasADi's own
+    # diagnostics off the console
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000,
+            "disable_internal_warnings": True, "show_eval_warnings": False}
     return ca.integrator(f"{model.kind}_{kind}", "cvodes", dae, 0.0, 1.0, opts)

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.validate import fmt, nonnegative, positive
+from smcdesign.errors import ModelError
 from smcdesign.friction.base import (
     FrictionModel,
     FrictionParams,
@@ -98,6 +99,16 @@ class LuGreParams(FrictionParams):
         Magnitudes of the same terms for v < 0 (direction-biased friction). ``None`` means
         "same as the positive side". Friction for v < 0 is
         ``-(g_neg(v)) + sigma2_neg * v``, so all four are given as positive numbers.
+
+    Notes
+    -----
+    **Zero Coulomb friction.** ``fc = 0`` (or ``fc_neg = 0``) is a valid *static* description
+    (the steady-state map Fs·exp(−|v/vs|^δ) + σ2 v, a fit at its bound, serialisation), so
+    these parameters accept it. The *dynamic* model refuses it: :class:`LuGre` (and hence
+    every plant, simulator, observer and canonical experiment built on it) raises
+    :class:`~smcdesign.errors.ModelError` naming the field, because g(v) → 0 at high speed
+    makes the bristle rate σ0|v|/g(v) unbounded (dz/dt divides by zero: a loop went
+    non-finite at its second step). Give a Coulomb level fc > 0, however small.
 
     Examples
     --------
@@ -319,7 +330,8 @@ class LuGre(FrictionModel):
     Parameters
     ----------
     params : LuGreParams
-        The parameter set.
+        The parameter set; ``fc = 0`` or ``fc_neg = 0`` is refused
+        (:class:`~smcdesign.errors.ModelError`, see :class:`LuGreParams`).
     rtol, atol : float
         Relative and (scaled) absolute tolerances of the adaptive BDF integrator (CVODES
         through CasADi) used by the canonical experiments. States are scaled to O(1)
@@ -336,6 +348,17 @@ class LuGre(FrictionModel):
 
     kind = "lugre"
     params_type = LuGreParams
+
+    def __init__(self, params: LuGreParams, *, rtol: float = 1e-10, atol: float = 1e-10):
+        super().__init__(params, rtol=rtol, atol=atol)
+        for name, fc in (("fc", params.fc), ("fc_neg", params.fc_negative)):
+            if fc == 0.0:
+                raise ModelError(
+                    f"LuGre friction with {name} = 0 cannot be simulated: g(v) = Fc + (Fs - Fc)"
+                    "*exp(-|v/vs|^delta) -> 0 at high speed, so the bristle rate "
+                    f"sigma0*|v|/g(v) is unbounded (dz/dt divides by zero); give {name} > 0 "
+                    "(LuGreParams accepts 0 only as a static description)"
+                )
 
     # interface -------------------------------------------------------------------------
     @property
@@ -371,7 +394,7 @@ class LuGre(FrictionModel):
     def sliding_rate(self, v: ArrayLike) -> FloatArray:
         """σ0 |v| / g(v) [1/s]: the rate of the bristle lag while sliding (0 at v = 0)."""
         vv = np.asarray(v, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             rate = np.where(vv == 0, 0.0, self.params.sigma0 * np.abs(vv) / self.stribeck(vv))
         return np.asarray(rate, dtype=float)
 

@@ -9,6 +9,7 @@ import errno
 import json
 import math
 import os
+import stat
 import sys
 import warnings
 from collections.abc import Mapping
@@ -26,6 +27,10 @@ __all__ = [
     "IdentificationWarning",
     "FitSolverError",
     "missing_file",
+    "check_regular_file",
+    "read_regular_file",
+    "size_text",
+    "MAX_FIT_BYTES",
     "pick_solver",
     "write_json",
     "read_fit_json",
@@ -38,6 +43,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 VERSION = __version__
+
+#: Largest fit JSON file :func:`read_fit_json` reads (bytes): 16 MiB (a fit file is a few kB).
+MAX_FIT_BYTES = 16 << 20
 
 
 class IdentificationWarning(UserWarning):
@@ -100,25 +108,159 @@ def write_json(path: str | Path, payload: Mapping[str, Any]) -> Path:
     return atomic_write_text(path, text + "\n")
 
 
-def read_fit_json(path: str | Path, kinds: tuple[str, ...]) -> dict[str, Any]:
-    """Read a fit JSON file and check its ``kind`` is one of ``kinds``."""
+def read_fit_json(
+    path: str | Path, kinds: tuple[str, ...], *, max_bytes: int | None = None
+) -> dict[str, Any]:
+    """Read a fit JSON file and check its ``kind`` is one of ``kinds``.
+
+    The file must be a regular file (a FIFO, device or directory is refused before it is
+    opened) of at most ``max_bytes`` (default :data:`MAX_FIT_BYTES`). Every problem — not
+    UTF-8, not JSON, nested too deeply, not an object, wrong ``kind``, no ``params`` —
+    raises :class:`~smcdesign.errors.DataError` naming the file; a missing file raises
+    ``FileNotFoundError`` (see :func:`missing_file`).
+    """
     p = Path(path)
-    if not p.exists():
-        raise missing_file(p, "fit")
+    blob = read_regular_file(p, "fit", MAX_FIT_BYTES if max_bytes is None else max_bytes)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DataError(f"{p}: not a valid JSON fit file ({exc})") from None
+        text = blob.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = blob[: exc.start].count(b"\n") + 1
+        raise DataError(
+            f"{p}: not a valid JSON fit file (line {line} is not UTF-8 text: {exc.reason})"
+        ) from None
+    try:
+        data = json.loads(text)
+    except RecursionError:
+        raise DataError(
+            f"{p}: not a valid JSON fit file (arrays/objects nested too deeply)"
+        ) from None
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            f"{p}: not a valid JSON fit file ({exc.msg} at line {exc.lineno} column "
+            f"{exc.colno})"
+        ) from None
+    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
+        raise DataError(f"{p}: not a valid JSON fit file ({_first_line(exc)})") from None
     if not isinstance(data, dict):
         raise DataError(f"{p}: a fit file must hold a JSON object")
     kind = data.get("kind")
     if kind not in kinds:
+        if isinstance(kind, (dict, list)):  # not echoed: it may be huge
+            shown = "a JSON object" if isinstance(kind, dict) else "a JSON array"
+        else:
+            shown = repr(kind)[:80]
         raise DataError(
-            f"{p}: kind is {kind!r}, expected {' or '.join(repr(k) for k in kinds)}"
+            f"{p}: kind is {shown}, expected {' or '.join(repr(k) for k in kinds)}"
         )
     if not isinstance(data.get("params"), dict):
         raise DataError(f"{p}: missing 'params' object")
     return data
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def size_text(n: int) -> str:
+    """``n`` bytes for messages: ``"3221225472 bytes (3 GiB)"``, ``"12 bytes"``."""
+    for unit, k in (("TiB", 40), ("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n >= 1 << k:
+            return f"{n} bytes ({n / (1 << k):.4g} {unit})"
+    return f"{n} bytes"
+
+
+_SPECIAL_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _require_regular(p: Path, mode: int, what: str) -> None:
+    if stat.S_ISREG(mode):
+        return
+    kind = next((name for test, name in _SPECIAL_KINDS if test(mode)), "not a regular file")
+    real = os.path.realpath(p)
+    via = f" ({real})" if os.path.abspath(p) != real else ""
+    raise DataError(f"{p}: is {kind}{via}, not a regular {what} file; refused without reading")
+
+
+def check_regular_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> None:
+    """Refuse, without opening it, anything but a regular file of at most ``max_bytes``.
+
+    ``os.stat`` follows symlinks, so a symlink to ``/dev/zero`` is a character device.
+    Raises as :func:`read_regular_file`.
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise missing_file(p, what) from None
+    except (OSError, ValueError) as exc:  # ValueError: embedded NUL in the path
+        raise DataError(f"{p}: cannot access the {what} file ({_os_reason(exc)})") from None
+    _require_regular(p, st.st_mode, what)
+    _check_size(p, st.st_size, what, max_bytes)
+
+
+def read_regular_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes`` of them.
+
+    Special files are refused *before* they are opened for reading (``os.stat`` of the
+    path, symlinks followed, must be ``S_ISREG``), so a FIFO without a writer cannot block
+    and ``/dev/zero`` cannot be read until memory runs out; the file is then opened
+    non-blocking and checked again (``fstat``) in case it was replaced in between. A file
+    larger than ``max_bytes`` (by ``stat`` or while reading) is refused.
+
+    Raises ``FileNotFoundError`` (:func:`missing_file`) if there is no such file and
+    :class:`~smcdesign.errors.DataError` naming the file for everything else (special
+    file, too large, permission denied, I/O error).
+    """
+    p = Path(path)
+    check_regular_file(p, what, max_bytes)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0) \
+        | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(p, flags)
+    except FileNotFoundError:
+        raise missing_file(p, what) from None
+    except OSError as exc:
+        raise DataError(f"{p}: cannot open the {what} file ({_os_reason(exc)})") from None
+    try:
+        st = os.fstat(fd)
+        _require_regular(p, st.st_mode, what)
+        _check_size(p, st.st_size, what, max_bytes)
+        chunks: list[bytes] = []
+        total = 0
+        while True:
+            chunk = os.read(fd, min(1 << 24, max_bytes + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > max_bytes:  # the file grew while being read
+                _check_size(p, total, what, max_bytes)
+    except OSError as exc:
+        raise DataError(f"{p}: cannot read the {what} file ({_os_reason(exc)})") from None
+    finally:
+        os.close(fd)
+    return b"".join(chunks)
+
+
+def _check_size(p: Path, size: int, what: str, max_bytes: int) -> None:
+    if size > max_bytes:
+        raise DataError(
+            f"{p}: the {what} file is {size_text(size)}, more than the limit of "
+            f"{size_text(max_bytes)}"
+        )
+
+
+def _os_reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return _first_line(exc)
 
 
 def new_figure(nrows: int, **subplot_options: Any) -> tuple[Any, Any]:

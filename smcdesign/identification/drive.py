@@ -260,14 +260,27 @@ class DriveFit(Estimator):
         self.hac_lag = hac_lag
         self.cond_threshold = cond_threshold
 
-    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> DriveFit:
+    def fit(self, data: MeasuredData | Mapping[str, ArrayLike], *,
+            force: bool = False) -> DriveFit:
         """Fit to ``data`` with signals ``time`` [s], ``position`` [rad], ``force`` [N·m].
+
+        Data and estimate must pass the plausibility checks of
+        :mod:`~smcdesign.identification.sanity` (a position that changes, a torque not all
+        zero, no value beyond ±1e12; inertia > 0, viscous and Coulomb >= 0), else
+        :class:`~smcdesign.errors.FitError` says why; with ``force=True`` each such reason
+        is warned instead and listed in ``forced_``.
 
         Returns
         -------
         self
         """
-        return super().fit(data)
+        from smcdesign.identification import sanity
+
+        guard = sanity.FitGuard("drive fit", force)
+        md = guard.before(self, data, sanity.drive_data_problems)
+        super().fit(md)
+        guard.after(self, sanity.drive_result_problems)
+        return self
 
     def _validate(self, md: MeasuredData) -> None:
         md.check_time("time", min_samples=50)

@@ -673,14 +673,27 @@ class StaticFrictionFit(Estimator):
     _extra_fitted = {"bootstrap_info_": "bootstrap"}
 
     # ---------------------------------------------------------------------------------
-    def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> StaticFrictionFit:
+    def fit(self, data: MeasuredData | Mapping[str, ArrayLike], *,
+            force: bool = False) -> StaticFrictionFit:
         """Fit the map to ``data`` with signals ``velocity`` [m/s|rad/s] and ``force`` [N|N·m].
+
+        Data and estimate must pass the plausibility checks of
+        :mod:`~smcdesign.identification.sanity` (enough distinct speeds on each side, a
+        friction with the sign of the velocity, not all zero, no value beyond ±1e12, no
+        map on its bounds), else :class:`~smcdesign.errors.FitError` says why; with
+        ``force=True`` each such reason is warned instead and listed in ``forced_``.
 
         Returns
         -------
         self
         """
-        return super().fit(data)
+        from smcdesign.identification import sanity
+
+        guard = sanity.FitGuard("static fit", force)
+        md = guard.before(self, data, sanity.static_data_problems)
+        super().fit(md)
+        guard.after(self, sanity.static_result_problems)
+        return self
 
     def _validate(self, data: MeasuredData) -> None:
         v = data["velocity"]

@@ -6,6 +6,7 @@ N·m, as in the paper's eq. 2). The input is the motor torque u [N·m] = K_u × 
 
 * Reduced-order model (paper eq. 2): J θ̈ + F(θ̇, z) = u, J = J_rot + (M1 + M2) l_p²,
   slide position x2 = l_p θ. States ``[theta, omega, z]``.
+
 Both are :class:`~smcdesign.plants.base.PlantModel` built by
 :func:`~smcdesign.plants.base.compose`; any registered friction model can sit on the screw.
 

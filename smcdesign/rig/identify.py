@@ -103,6 +103,7 @@ def identify_rig(
     force_noise_std: float = 0.0,
     sweep_bandwidth_hz: float = 50.0,
     trajectory_duration: float = 3.0,
+    trajectory_amplitudes: tuple[float, ...] = (0.5, 0.15, 0.15),
     presliding_hold: float = 0.1,
     presliding_ramp: float = 0.6,
     dynamic_options: Mapping[str, Any] | None = None,
@@ -135,6 +136,9 @@ def identify_rig(
         Velocity-loop bandwidth of the sweep [Hz].
     trajectory_duration : float
         Length of the inertia experiment [s].
+    trajectory_amplitudes : tuple of float
+        Amplitudes of its multi-sine (1, 3, 8 Hz) [drive units]: the default suits the
+        ball screw (rad of screw: 0.4 mm of slide); a linear stage needs millimetres.
     presliding_hold, presliding_ramp : float
         Hold time of each torque level and length of the triangular ramp of the presliding
         experiment [s] (the dynamic fit's cost grows with the number of samples).
@@ -171,7 +175,8 @@ def identify_rig(
         stages.step("static fit")
         static = StaticFrictionFit(asymmetric=True, robust=True).fit(sweep)
         stages.step("inertia experiment")
-        traj = closed_loop_trajectory(plant, T, inst(2, True), duration=trajectory_duration)
+        traj = closed_loop_trajectory(plant, T, inst(2, True), duration=trajectory_duration,
+                                      amplitudes=trajectory_amplitudes)
         stages.step("drive fit")
         drive = DriveFit().fit(traj)
         inertia = float(drive.params_["inertia"])

@@ -5,9 +5,12 @@
 * :mod:`~smcdesign.sim.closedloop` — :class:`ClosedLoop` with :class:`Instruments`;
 * :mod:`~smcdesign.sim.results` — :class:`SimResult`;
 * :mod:`~smcdesign.sim.references`, :mod:`~smcdesign.sim.metrics`.
+* :mod:`~smcdesign.sim.batch` — :func:`run_batch` of many :class:`Draw` s, per-run metrics;
+* :mod:`~smcdesign.sim.montecarlo` — :func:`montecarlo` over the uncertainty box, on Dask.
 """
 
 from smcdesign.errors import NonFiniteStateError
+from smcdesign.sim.batch import BatchResult, Draw, run_batch
 from smcdesign.sim.closedloop import ClosedLoop, Instruments
 from smcdesign.sim.integrators import (
     SubstepWarning,
@@ -18,10 +21,16 @@ from smcdesign.sim.integrators import (
     rk4_step,
     sliding_bristle_rate,
 )
+from smcdesign.sim.montecarlo import MonteCarloResult, montecarlo
 from smcdesign.sim.openloop import DEFAULT_SAMPLE_TIME, Simulator
 from smcdesign.sim.results import SimResult, check_finite
 
 __all__ = [
+    "Draw",
+    "BatchResult",
+    "run_batch",
+    "montecarlo",
+    "MonteCarloResult",
     "Simulator",
     "SimResult",
     "ClosedLoop",

@@ -29,6 +29,15 @@ refined (:func:`refined_step`): 2^L times more substeps so that h·|ω̇| <= 0.5
 the predicted zero crossing; only those samples pay (0.6 % of them in the stick-slip case of
 ``benchmarks/bench_sim.py``).
 
+Cost and runaway. A run is refused before anything is built when it would cost more than
+:data:`MAX_RUN_SUBSTEPS` samples × base substeps (:func:`check_run_cost`); a sample has at most
+:data:`MAX_SUBSTEPS` base and :data:`MAX_REFINED_SUBSTEPS` refined substeps, and
+:class:`~smcdesign.sim.Simulator` refuses inputs beyond :data:`INPUT_RANGE_FACTOR` times the
+actuator range. After each run the engines check the trajectory at once (no per-sample
+Python): a non-finite state, a drive speed beyond :func:`runaway_speed` or a measured position
+beyond the engine's ``position_bound`` raises :class:`~smcdesign.errors.NonFiniteStateError`
+naming the first offending step (:func:`smcdesign.sim.results.check_divergence`).
+
 Measured error of the slide position with the defaults, against a Radau reference of the same
 ZOH problem (rtol 1e-11 per sample; ``tests/test_simulate.py``, testbed-like friction set,
 T = 200 µs; the 1 s runs are the ``slow`` tests):
@@ -62,9 +71,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.validate import real
+from smcdesign.errors import ModelError
 from smcdesign.plants.base import PlantModel
 
 __all__ = [
+    "MAX_SUBSTEPS",
+    "MAX_REFINED_SUBSTEPS",
+    "MAX_RUN_SUBSTEPS",
+    "INPUT_RANGE_FACTOR",
+    "SPEED_BOUND_FACTOR",
+    "check_run_cost",
+    "runaway_speed",
     "rk4",
     "rk4_step",
     "default_substeps",
@@ -97,8 +114,31 @@ _SLIDE_HLAMBDA = 2.0
 #: Smallest default number of substeps per sample (see the module docstring).
 MIN_SUBSTEPS = 6
 
-#: Upper bound on the default number of substeps (degenerate friction sets, e.g. Fc = 0).
-_MAX_DEFAULT_SUBSTEPS = 4096
+#: Largest number of base RK4 substeps of one sample: the default rule is capped there
+#: (degenerate friction sets) and a larger explicit count is refused. The sample's step is
+#: unrolled symbolically: 4096 substeps of the two-mass plant take about 0.6 GB to build.
+MAX_SUBSTEPS = 4096
+_MAX_DEFAULT_SUBSTEPS = MAX_SUBSTEPS
+
+#: Largest number of substeps of a refined sample, ``substeps · 2^L``: :func:`refine_levels`
+#: lowers L to fit (only degenerate sets reach it; the testbed needs 35 · 2^5 at the actuator
+#: limit and 3571 · 2^5 at 100 times it).
+MAX_REFINED_SUBSTEPS = 2**17
+
+#: Largest cost of one run, samples × base substeps, checked before anything is built
+#: (:func:`check_run_cost`). The engine runs about 1e6 substeps/s for the two-mass plant, so
+#: the limit is of the order of a minute; a 1 s closed-loop run of the testbed costs 1.75e5.
+#: Refined samples (near velocity reversals, usually < 1 % of them) cost up to 2^(L+1) times
+#: their base count on top.
+MAX_RUN_SUBSTEPS = 50_000_000
+
+#: :class:`~smcdesign.sim.Simulator` refuses inputs beyond this multiple of the actuator
+#: range K_u·u_max: the plant cannot produce them, and the substep rule (which follows the
+#: steady speed the largest input reaches) would explode.
+INPUT_RANGE_FACTOR = 100.0
+
+#: A drive speed beyond this multiple of :func:`runaway_speed`'s reference speed is a runaway.
+SPEED_BOUND_FACTOR = 10.0
 
 
 def sliding_bristle_rate(model: PlantModel, speed: ArrayLike) -> FloatArray:
@@ -118,6 +158,47 @@ def _steady_speeds(model: PlantModel, torque: float) -> tuple[float, float]:
     if model.friction is None:
         return math.inf, math.inf
     return model.friction.steady_speeds(torque)
+
+
+def runaway_speed(
+    model: PlantModel, torque: float, duration: float, initial_speed: float = 0.0
+) -> tuple[float, str]:
+    """Drive speed [drive unit/s] beyond which a run of ``duration`` [s] under inputs up to
+    |``torque``| has run away, and the reason (for messages).
+
+    :data:`SPEED_BOUND_FACTOR` (10) times the reference speed: the steady sliding speed under
+    ``torque`` (:meth:`~smcdesign.friction.base.FrictionModel.steady_speeds`, the larger
+    side). When that is infinite (no viscous friction, or no friction) or zero (``torque``
+    below the Coulomb level), the reference is the speed a free drive body reaches in
+    ``duration`` at full ``torque``, ``torque · duration / drive_inertia``: no dissipative
+    friction lets the drive go faster. The initial speed |``initial_speed``| is the
+    reference when it is larger.
+    """
+    torque = abs(float(torque))
+    w_ss = max(_steady_speeds(model, torque))
+    unit = model.input_unit
+    if 0.0 < w_ss < math.inf:
+        ref = w_ss
+        why = f"the steady speed at {torque:.4g} {unit}"
+    else:
+        ref = torque * float(duration) / model.drive_inertia
+        why = f"the speed a free drive reaches in {float(duration):.4g} s at {torque:.4g} {unit}"
+    if abs(initial_speed) > ref:
+        ref = abs(float(initial_speed))
+        why = "the initial speed"
+    return SPEED_BOUND_FACTOR * ref, f"{SPEED_BOUND_FACTOR:g} x {why}"
+
+
+def check_run_cost(n_samples: int, substeps: int, what: str = "the run") -> None:
+    """Refuse (:class:`~smcdesign.errors.ModelError`) a run whose cost, samples × base
+    substeps, exceeds :data:`MAX_RUN_SUBSTEPS`, before anything is built."""
+    cost = int(n_samples) * int(substeps)
+    if cost > MAX_RUN_SUBSTEPS:
+        raise ModelError(
+            f"{what} would cost {n_samples} samples x {substeps} RK4 substeps = {cost:.3g} "
+            f"substeps, beyond the limit of {MAX_RUN_SUBSTEPS:.3g} (MAX_RUN_SUBSTEPS); shorten "
+            "the run, or lower the inputs (the substeps follow the largest speed they reach)"
+        )
 
 
 def max_steady_speed(model: PlantModel, torque: float | None = None) -> float:
@@ -164,7 +245,7 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
       (an experiment that knows its speed range). Without viscous friction the speed is
       unbounded and only the run-time check of :func:`check_substeps` remains;
 
-    and n >= :data:`MIN_SUBSTEPS`. The result is capped at 4096.
+    and n >= :data:`MIN_SUBSTEPS`. The result is capped at :data:`MAX_SUBSTEPS` (4096).
     """
     T = _check_period(T)
     if max_speed is None:
@@ -341,13 +422,15 @@ def sample_step(
 
 
 def refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
-    """Levels needed for accelerations up to 2 (|u|max + Fs)/J (factor 2: headroom)."""
+    """Levels needed for accelerations up to 2 (|u|max + Fs)/J (factor 2: headroom), at most
+    10 and at most what keeps ``substeps · 2^L`` within :data:`MAX_REFINED_SUBSTEPS`."""
     fm = model.friction
     if fm is None:
         return 0
     a_max = 2.0 * (u_top + fm.peak_force()) / model.drive_inertia
     need = T * a_max / (_REFINE_C * fm.velocity_scale() * substeps)
-    return max(0, min(10, int(math.ceil(math.log2(max(need, 1.0))))))
+    cap = int(math.floor(math.log2(max(MAX_REFINED_SUBSTEPS / substeps, 1.0))))
+    return max(0, min(10, cap, int(math.ceil(math.log2(max(need, 1.0))))))
 
 
 def check_substeps(
@@ -383,5 +466,3 @@ def _jit_directory() -> str:
     if not _JIT_DIR:
         _JIT_DIR.append(tempfile.mkdtemp(prefix="smcdesign-jit-"))
     return _JIT_DIR[0] + os.sep
-
-

@@ -15,18 +15,29 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smcdesign._core.validate import fmt, real
+from smcdesign.errors import ModelError
 from smcdesign.plants.base import PlantModel
 from smcdesign.sim.integrators import (
+    INPUT_RANGE_FACTOR,
+    MAX_SUBSTEPS,
     _cached_step,
     _check_period,
     _steady_speeds,
     _substeps_rule,
+    check_run_cost,
     check_substeps,
     refine_levels,
     refined_step,
+    runaway_speed,
     sample_step,
 )
-from smcdesign.sim.results import SimResult, check_finite
+from smcdesign.sim.results import (
+    DEFAULT_POSITION_BOUND,
+    Bound,
+    SimResult,
+    check_divergence,
+    positive_bound,
+)
 
 __all__ = ["Simulator", "DEFAULT_SAMPLE_TIME"]
 
@@ -46,11 +57,12 @@ class Simulator:
     T : float
         Sample period [s] (default 200 µs = 5 kHz).
     substeps : int, optional
-        Base number of RK4 substeps per sample, fixed for every run. By default (``None``)
-        each run uses the rule of :func:`default_substeps` for the top speed *that run* can
-        reach: the steady sliding speed under its largest torque |u| (or the initial speed if
-        higher). For any torque within the actuator range that is at most :attr:`substeps`,
-        the count :func:`default_substeps` gives at the actuator limit.
+        Base number of RK4 substeps per sample, fixed for every run (at most
+        :data:`~smcdesign.sim.integrators.MAX_SUBSTEPS`). By default (``None``) each run
+        uses the rule of :func:`default_substeps` for the top speed *that run* can reach: the
+        steady sliding speed under its largest torque |u| (or the initial speed if higher).
+        For any torque within the actuator range that is at most :attr:`substeps`, the count
+        :func:`default_substeps` gives at the actuator limit.
     refine : bool
         Refine the substeps near velocity reversals (:func:`refined_step`; default). With
         ``False`` every sample is plain RK4 with the base count, as :attr:`step`.
@@ -59,6 +71,9 @@ class Simulator:
         compiler, ``-O2``) the first time each configuration runs: about 3x faster runs for
         a one-off cost of 1-3 s. Falls back, with a warning, to CasADi's virtual machine if
         no compiler works. Default ``False``.
+    position_bound : float
+        Largest admissible |measured position| [m] (default 1 m; ``math.inf``: none). A run
+        beyond it has run away (see :meth:`simulate`).
 
     Attributes
     ----------
@@ -87,6 +102,7 @@ class Simulator:
         *,
         refine: bool = True,
         jit: bool = False,
+        position_bound: float = DEFAULT_POSITION_BOUND,
     ):
         if not isinstance(model, PlantModel):
             raise TypeError(f"model must be a PlantModel, got {type(model).__name__}")
@@ -96,6 +112,11 @@ class Simulator:
             or substeps < 1
         ):
             raise ValueError(f"substeps must be an integer >= 1, got {fmt(substeps)}")
+        if substeps is not None and substeps > MAX_SUBSTEPS:
+            raise ValueError(
+                f"substeps must be <= {MAX_SUBSTEPS} (the step is unrolled symbolically), "
+                f"got {fmt(substeps)}"
+            )
         for name, flag in (("refine", refine), ("jit", jit)):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name} must be True or False, got {fmt(flag)}")
@@ -103,6 +124,7 @@ class Simulator:
         self.T: float = T
         self.refine: bool = refine
         self.jit: bool = jit
+        self.position_bound: float = positive_bound("position_bound", position_bound, "m")
         self._auto = substeps is None
         self._rho = model.oscillatory_rate() if self._auto else math.nan
         if substeps is None:
@@ -161,8 +183,19 @@ class Simulator:
         ValueError
             For a non-1-D, empty or non-finite ``u`` (naming the index), a bad ``x0`` or a
             non-finite ``t0``.
+        ModelError
+            Before anything is built, for an input beyond
+            :data:`~smcdesign.sim.integrators.INPUT_RANGE_FACTOR` (100) times the actuator
+            range K_u·u_max (naming the index and value: the plant cannot produce it), or a
+            run costing more than :data:`~smcdesign.sim.integrators.MAX_RUN_SUBSTEPS`
+            samples × substeps.
         NonFiniteStateError
-            If the state blows up, naming the step.
+            If the run diverged, naming the first bad step k, t_k, the signal and its value:
+            a non-finite state, a drive speed beyond
+            :func:`~smcdesign.sim.integrators.runaway_speed` (10 times the steady speed at
+            the larger of the actuator limit and the largest |u|; without viscous friction,
+            10 times the speed a free drive reaches in the run at that torque), or a measured
+            position beyond :attr:`position_bound`.
 
         Warns
         -----
@@ -177,16 +210,33 @@ class Simulator:
         bad = np.flatnonzero(~np.isfinite(uu))
         if bad.size:
             raise ValueError(f"u[{bad[0]}] is not finite ({fmt(uu[bad[0]])})")
+        model = self.model
+        limit = model.actuator_gain * model.u_max
+        bad = np.flatnonzero(np.abs(uu) > INPUT_RANGE_FACTOR * limit)
+        if bad.size:
+            k = int(bad[0])
+            raise ModelError(
+                f"u[{k}] = {uu[k]:.6g} {model.input_unit} is beyond {INPUT_RANGE_FACTOR:g} x "
+                f"the actuator range K_u*u_max = {limit:.6g} {model.input_unit} of plant "
+                f"{model.name!r}: the plant cannot produce it"
+            )
         xs = self._x0(x0)
         n = uu.size
         substeps = self.substeps_for(uu, xs)
+        check_run_cost(n, substeps, f"this run of plant {model.name!r}")
         run = self._run_function(substeps, self._levels(substeps, uu), n)
         xf, yk = run(xs, uu[None, :])
         x = np.vstack([xs, np.asarray(xf).T])
         t = t0 + self.T * np.arange(n + 1, dtype=float)
-        check_finite(t, x, self.model.states)
-        check_substeps(self.model, self.T, substeps, x[:, self.model.drive_velocity])
-        y = np.vstack([np.asarray(yk).T, np.asarray(self.model.h(x[-1])).ravel()])
+        y = np.vstack([np.asarray(yk).T, np.asarray(model.h(x[-1])).ravel()])
+        iw = model.drive_velocity
+        w_max, why = runaway_speed(model, max(limit, float(np.max(np.abs(uu)))), n * self.T,
+                                   float(xs[iw]))
+        check_divergence(t, x, model.states, (
+            Bound(f"state {model.states[iw]!r}", x[:, iw], w_max, f"{model.drive_unit}/s", why),
+            Bound("measured position", y[:, 0], self.position_bound, "m", "position_bound"),
+        ))
+        check_substeps(model, self.T, substeps, x[:, iw])
         return SimResult(
             t=t,
             x=x,
@@ -194,7 +244,7 @@ class Simulator:
             slide_position=y[:, 0],
             velocity=y[:, 1],
             friction=y[:, 2],
-            states=self.model.states,
+            states=model.states,
             substeps=substeps,
         )
 

@@ -30,6 +30,11 @@ SCurve
     Smooth point-to-point move (quintic or 7th-order polynomial).
 Sequence
     Piecewise concatenation of references, each evaluated in its own local time.
+
+The classes know no sample time. Where one is used, :func:`check_sampling` refuses a
+reference with a frequency at or above the Nyquist frequency 1/(2T) of the loop
+(:meth:`smcdesign.sim.ClosedLoop.run` calls it, and refuses references whose value is not a
+physical position).
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ __all__ = [
     "SineMode",
     "SCurveOrder",
     "reference_from_dict",
+    "check_sampling",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -167,6 +173,12 @@ class Reference(ABC):
             Position in m, same shape as ``t``.
         """
         return self.evaluate(t)[0]
+
+    def frequencies(self) -> tuple[tuple[str, float], ...]:
+        """The frequencies [Hz] of the reference's periodic parts, each with the field that
+        sets it (``("frequency_hz", 2.0)``; ``"segments[1].frequency_hz"`` in a
+        :class:`Sequence`). Empty for non-periodic references."""
+        return ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python description (JSON/TOML friendly) including a ``"kind"`` key."""
@@ -333,6 +345,10 @@ class Sine(Reference):
         """Angular frequency ``2*pi*frequency_hz`` in rad/s."""
         return 2.0 * math.pi * self.frequency_hz
 
+    def frequencies(self) -> tuple[tuple[str, float], ...]:
+        """``(("frequency_hz", frequency_hz),)``."""
+        return (("frequency_hz", self.frequency_hz),)
+
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         w = self.omega
         on = t >= self.t0
@@ -482,6 +498,11 @@ class Sequence(Reference):
             out.append((start, ref))
         object.__setattr__(self, "segments", tuple(out))
 
+    def frequencies(self) -> tuple[tuple[str, float], ...]:
+        """The pieces' frequencies, named ``segments[i].<field>``."""
+        return tuple((f"segments[{i}].{name}", f) for i, (_, ref) in enumerate(self.segments)
+                     for name, f in ref.frequencies())
+
     @property
     def starts(self) -> FloatArray:
         """Start times of the pieces in s."""
@@ -574,3 +595,27 @@ def reference_from_dict(d: Mapping[str, Any]) -> Reference:
     if not isinstance(kind, str) or kind not in _KINDS:
         raise ValueError(f"unknown reference kind {kind!r}; expected one of {sorted(_KINDS)}")
     return _KINDS[kind]._from_fields(d)
+
+
+def check_sampling(reference: Any, T: float) -> None:
+    """Refuse a reference that a loop of sample period ``T`` [s] cannot represent.
+
+    Raises ``ValueError`` naming the field when a frequency of ``reference``
+    (:meth:`Reference.frequencies`; for another object with ``evaluate``, its
+    ``frequency_hz`` attribute if any) is at or above the Nyquist frequency 1/(2T): sampled at
+    T it would alias to another frequency (at 1 GHz and 5 kHz, to one the loop does follow).
+    """
+    nyquist = 0.5 / float(T)
+    if isinstance(reference, Reference):
+        freqs: tuple[tuple[str, float], ...] = reference.frequencies()
+    else:
+        f = getattr(reference, "frequency_hz", None)
+        freqs = (("frequency_hz", float(f)),) if isinstance(f, numbers.Real) else ()
+    label = getattr(reference, "kind", type(reference).__name__)
+    for name, f in freqs:
+        if not f < nyquist:
+            raise ValueError(
+                f"reference ({label}) {name} = {f:.6g} Hz is at or above the Nyquist frequency "
+                f"1/(2T) = {nyquist:.6g} Hz of the loop (T = {float(T):.6g} s): sampled, it "
+                "would alias; use a frequency below it"
+            )

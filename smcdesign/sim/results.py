@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,9 +14,20 @@ from numpy.typing import NDArray
 from smcdesign._core.io import atomic_write_csv
 from smcdesign.errors import NonFiniteStateError
 
-__all__ = ["SimResult", "check_finite", "NonFiniteStateError"]
+__all__ = [
+    "SimResult",
+    "Bound",
+    "check_finite",
+    "check_divergence",
+    "positive_bound",
+    "NonFiniteStateError",
+    "DEFAULT_POSITION_BOUND",
+]
 
 FloatArray = NDArray[np.float64]
+
+#: Default bound on the measured position [m] of the engines (``position_bound``).
+DEFAULT_POSITION_BOUND = 1.0
 
 
 @dataclass(frozen=True)
@@ -133,13 +146,86 @@ class SimResult:
         return axes
 
 
+def positive_bound(name: str, value: object, unit: str) -> float:
+    """A bound > 0 [``unit``] of a divergence check, as a float; ``math.inf`` switches the
+    check off. Raises ``ValueError`` naming ``name`` otherwise."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f"{name} must be a number > 0 [{unit}] (inf: none), got {value!r}")
+    v = float(value)
+    if not v > 0:
+        raise ValueError(f"{name} must be a number > 0 [{unit}] (inf: none), got {v!r}")
+    return v
+
+
 def check_finite(t: FloatArray, x: FloatArray, names: tuple[str, ...]) -> None:
     """Raise :class:`NonFiniteStateError` naming the first step with a non-finite state."""
-    bad = np.argwhere(~np.isfinite(x))
+    check_divergence(t, x, names)
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A physical bound on one signal of a run, for :func:`check_divergence`.
+
+    Attributes
+    ----------
+    label : str
+        What the signal is, for the message (``"state 'omega'"``, ``"measured position"``).
+    values : ndarray
+        The signal at the samples (index = step k; may be shorter than ``t``).
+    limit : float
+        Largest admissible magnitude (``inf``: only finiteness is checked).
+    unit : str
+        Unit of the signal.
+    why : str
+        Where the limit comes from (``"10 x the steady speed at 1 N·m"``).
+    """
+
+    label: str
+    values: FloatArray
+    limit: float
+    unit: str
+    why: str = ""
+
+
+def _violation(t: FloatArray, b: Bound) -> tuple[int, int, str] | None:
+    v = np.asarray(b.values, dtype=float).ravel()
+    over = np.flatnonzero(~(np.abs(v) <= b.limit))  # NaN compares False: caught here too
+    if not over.size:
+        return None
+    k = int(over[0])
+    val = float(v[k])
+    where = f"at step {k} (t = {t[k]:.6g} s)"
+    if not math.isfinite(val):
+        return k, 0, f"{b.label} became non-finite {where} ({val})"
+    why = f" ({b.why})" if b.why else ""
+    return k, 1, (f"{b.label} ran away {where}: {val:.6g} {b.unit}, beyond "
+                  f"±{b.limit:.6g} {b.unit}{why}")
+
+
+def check_divergence(
+    t: FloatArray, x: FloatArray, names: Sequence[str], bounds: Sequence[Bound] = (),
+    events: Sequence[tuple[int, str]] = (),
+) -> None:
+    """Check a whole trajectory at once; raise :class:`NonFiniteStateError` at its first bad
+    sample.
+
+    The run diverged at the first step k where a state of ``x`` (shape (N+1, n), columns
+    ``names``) is NaN or infinite, or a signal of ``bounds`` is non-finite or beyond its
+    limit, or at the step of one of ``events`` (``(k, message)`` pairs found by the caller's
+    own vectorised checks). The message names the step k, the time t_k, the signal and its
+    value (one line); at equal steps a non-finite state is reported first. Vectorised: no
+    Python loop over the samples.
+    """
+    found: list[tuple[int, int, str]] = [(int(k), 2, msg) for k, msg in events]
+    xx = np.asarray(x, dtype=float)
+    bad = np.argwhere(~np.isfinite(xx.reshape(xx.shape[0], -1)))
     if bad.size:
         k, j = int(bad[0, 0]), int(bad[0, 1])
-        raise NonFiniteStateError(
-            f"state {names[j]!r} became non-finite at step {k} (t = {t[k]:.6g} s)"
-        )
-
-
+        found.append((k, -1, f"state {names[j]!r} became non-finite at step {k} "
+                             f"(t = {t[k]:.6g} s; value {float(xx[k, j])})"))
+    for b in bounds:
+        hit = _violation(t, b)
+        if hit is not None:
+            found.append(hit)
+    if found:
+        raise NonFiniteStateError(min(found, key=lambda f: (f[0], f[1]))[2])

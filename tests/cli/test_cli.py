@@ -24,7 +24,7 @@ S_ARGS = ["--velocity-col", "velocity_rad_s", "--force-col", "torque_Nm"]
 #: Every leaf command and the arguments it needs besides ``--out``.
 LEAF_COMMANDS = (
     ("identify", "static"), ("identify", "dynamic"), ("identify", "drive"),
-    ("reproduce",), ("simulate",), ("analyze",), ("gains",), ("codegen",),
+    ("reproduce",), ("simulate",), ("analyze",), ("gains",), ("codegen",), ("montecarlo",),
 )
 
 TINY_RUN = """duration = 0.02

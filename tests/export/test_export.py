@@ -262,8 +262,9 @@ def test_codegen_command(main, tmp_path):
     out = tmp_path / "code"
     assert main(["codegen", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["vgsmc_step.c", "vgsmc_step.h", "vgsmc_step.json", "vgsmc_step_main.c"]
-    compile_c([out / "vgsmc_step.c", out / "vgsmc_step_main.c"], tmp_path / "h")
+    # the firmware export (tests/export/test_firmware.py checks it in depth)
+    assert names == ["vgsmc.c", "vgsmc.h", "vgsmc.json", "vgsmc_main.c"]
+    compile_c([out / "vgsmc.c", out / "vgsmc_main.c"], tmp_path / "h")
 
 
 @pytest.mark.parametrize("command,out", [("analyze", "A.json"), ("gains", "T.csv"),

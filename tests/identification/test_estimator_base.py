@@ -353,15 +353,24 @@ def test_drive_good_fit_success_and_covariance(trajectory, method):
 def test_drive_ill_conditioned_but_full_rank_is_still_a_success():
     # constant speed ±1 rad/s (triangle position): viscous and Coulomb torque separate only
     # through the filtered reversals; the regressor is ill-conditioned (≈ 1e4) but of full
-    # rank, so the fit is a success with large standard errors, not a failure
+    # rank, so the solve is a success with large standard errors, not a solver failure. The
+    # data carry no acceleration, so the inertia comes out meaningless (-3.4e-6): the sanity
+    # check refuses that by default, and force=True records why it was kept.
+    from smcdesign.errors import FitError
+
     t = np.arange(20000) * T
     ph = (t % 0.5) / 0.5
     pos = np.where(ph < 0.5, ph, 1.0 - ph) * 0.5
     u = np.where(ph < 0.5, 1.0, -1.0) * (0.03 + 0.004)
+    data = {"time": t, "position": pos, "force": u}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IdentificationWarning)
-        r = DriveFit().fit({"time": t, "position": pos, "force": u}).result_
+        with pytest.raises(FitError, match="inertia"):
+            DriveFit().fit(data)
+        fit = DriveFit().fit(data, force=True)
+    r = fit.result_
     assert r.condition_number > 1e3 and r.success is True
+    assert any("inertia" in reason for reason in fit.forced_)
     _check_covariance(r)
 
 

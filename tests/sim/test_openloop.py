@@ -229,8 +229,10 @@ def test_non_finite_state_names_the_step(testbed_friction):
     stiff = two_mass_model(BallScrewParams(k_nut=1e14), testbed_friction)
     sim = Simulator(stiff, T, 1, refine=False)  # h·|λ_nut| ≈ 2500: violently unstable
     u = np.full(200, 0.01)
-    with pytest.raises(NonFiniteStateError, match=r"state '\w+' became non-finite at step (\d+)"
-                       ) as exc:
+    # the divergence guard names the first sample whose state is non-finite or beyond its
+    # physical bound (here the drive speed runs away one sample before it overflows)
+    with pytest.raises(NonFiniteStateError,
+                       match=r"state '\w+' (?:became non-finite|ran away) at step (\d+)") as exc:
         sim.simulate(u)
     k = int(str(exc.value).split("at step ")[1].split()[0])
     assert 1 <= k <= 200

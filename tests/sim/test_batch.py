@@ -1,0 +1,143 @@
+"""Tests for smcdesign.sim.batch: a batch of draws gives exactly the metrics of single
+``Rig.run`` calls on the same plants and seeds, failures are rows, and draws that differ only
+by seed share one compiled loop.
+
+Equality is bitwise (``==`` on every metric, no tolerance): a chunk runs each draw through
+the same ``ClosedLoop.run`` a single ``Rig.run`` does (the module docstring says why the
+chunks loop instead of mapping one CasADi function over runs), so there is no rounding to
+allow for.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from smcdesign.config import load_config
+from smcdesign.errors import ModelError
+from smcdesign.friction import LuGre, LuGreParams
+from smcdesign.rig.testbed import Rig
+from smcdesign.sim import closedloop
+from smcdesign.sim.batch import METRICS, Draw, run_batch, run_metrics, scaled_friction
+
+DURATION = 0.05  # s: 250 samples, enough for the loop to track and to switch
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_config()
+
+
+@pytest.fixture(scope="module")
+def controller(config):
+    return Rig(config).controller()
+
+
+DRAWS = [
+    Draw(),
+    Draw(seed=5),
+    Draw(inertia_factor=1.15, friction_scale={"sigma0": 0.8, "fc": 0.9, "fs_neg": 1.2},
+         payload_kg=2.0, seed=7),
+    Draw(friction_scale={"fs": 0.5}, seed=1),  # fs < fc: not a LuGre parameter set
+]
+
+
+def single_run(config, draw: Draw) -> dict[str, float]:
+    """The reference: one Rig.run of a configuration whose true plant is the draw's."""
+    rig = Rig(dataclasses.replace(config, plant=draw.plant(config.plant)))
+    return run_metrics(rig.run(duration=DURATION, seed=draw.seed))
+
+
+def test_batch_equals_single_runs_bitwise(config):
+    res = run_batch(config, DRAWS, duration=DURATION, chunk_size=3)
+    assert len(res) == len(DRAWS)
+    for i, d in enumerate(DRAWS[:3]):
+        ref = single_run(config, d)
+        got = {m: float(res[m][i]) for m in METRICS}
+        assert got == ref, f"draw {i}"
+        assert res["finite"][i] and res.errors[i] == ""
+    assert res["seed"].tolist()[:3] == [config.seed, 5, 7]
+    # the invalid draw is a row: not finite, NaN metrics, the model's own message
+    assert not res["finite"][3]
+    assert all(math.isnan(res[m][3]) for m in METRICS)
+    assert res.errors[3].startswith("ValueError: fs must be >= fc")
+    assert res.n_failed == 1
+    assert res["scale_fc"].tolist() == [1.0, 1.0, 0.9, 1.0]
+    assert res.rows()[3]["rms_error_nm"] is None  # JSON-safe
+
+
+def test_draws_differing_by_seed_share_one_loop(config, controller, monkeypatch):
+    built = []
+    real = closedloop.ClosedLoop
+
+    def counting(*args, **kwargs):
+        built.append(args[0])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(closedloop, "ClosedLoop", counting)
+    draws = [Draw(seed=1), Draw(seed=2), Draw(inertia_factor=1.1, seed=1), Draw(seed=3)]
+    seen = []
+    res = run_batch(config, draws, duration=0.01, chunk_size=4, controller=controller,
+                    progress=lambda i, n: seen.append((i, n)))
+    assert len(built) == 2  # one per distinct plant of the chunk
+    assert built[0] is config.plant  # the neutral draw is the rig's own plant
+    assert seen == [(1, 1)]
+    assert res["finite"].all()
+    # same plant, same seed, whichever chunk: same numbers
+    again = run_batch(config, draws[:1], duration=0.01, controller=controller)
+    assert again["rms_error_nm"][0] == res["rms_error_nm"][0]
+
+
+def test_progress_per_chunk(config, controller):
+    seen = []
+    run_batch(config, [Draw(seed=s) for s in range(5)], duration=0.004, chunk_size=2,
+              controller=controller, progress=lambda i, n: seen.append((i, n)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+
+
+def test_empty_batch(config):
+    res = run_batch(config, [], duration=0.01)
+    assert len(res) == 0 and res["rms_error_nm"].size == 0
+
+
+def test_draw_validation():
+    with pytest.raises(ValueError, match="unknown friction field 'mu'"):
+        Draw(friction_scale={"mu": 1.0})
+    with pytest.raises(ValueError, match="inertia_factor"):
+        Draw(inertia_factor=0.0)
+    with pytest.raises(ValueError, match="sigma0"):
+        Draw(friction_scale={"sigma0": -1.0})
+    with pytest.raises(ValueError, match="seed"):
+        Draw(seed=1.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="chunk_size"):
+        run_batch(load_config(), [Draw()], chunk_size=0)
+    with pytest.raises(TypeError, match="draws"):
+        run_batch(load_config(), [None], duration=0.01)  # type: ignore[list-item]
+
+
+def test_scaled_friction_fields():
+    sym = LuGre(LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04,
+                            vs=0.02))
+    f = scaled_friction(sym, {"sigma0": 2.0, "fc": 0.5})
+    assert f.params.sigma0 == 60.0 and f.params.fc == 0.015
+    assert f.params.fc_neg is None  # an unset negative side follows its twin
+    g = scaled_friction(sym, {"fs_neg": 1.5})
+    assert g.params.fs_neg == pytest.approx(0.06) and g.params.fs == 0.04
+    with pytest.raises(ValueError, match="fs must be >= fc"):
+        scaled_friction(sym, {"fs": 0.5})
+
+
+def test_plant_variants(config):
+    p = config.plant
+    assert Draw().plant(p) is p
+    q = Draw(inertia_factor=1.2).plant(p)
+    assert q.rigid_inertia == pytest.approx(1.2 * p.rigid_inertia, rel=1e-12)
+    r = Draw(payload_kg=5.0).plant(p)
+    assert r.rigid_inertia > p.rigid_inertia
+    no_friction = dataclasses.replace(p, friction=None)
+    with pytest.raises(ModelError, match="no friction"):
+        Draw(friction_scale={"fc": 1.1}).plant(no_friction)
+    assert np.isfinite(q.oscillatory_rate())
