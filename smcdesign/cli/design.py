@@ -5,10 +5,10 @@ names another; only ``--out`` is required::
 
     smcdesign analyze --out A.json        # linear analysis + robust certificate (JSON)
     smcdesign gains --out T.csv|T.json|T.h   # gain table over the study grid
-    smcdesign codegen --out DIR           # C code of the controller step + harness
+    smcdesign codegen --out DIR           # firmware C of the controller step + harness
 
 The work is done by the library (:func:`smcdesign.analysis.report.analysis_report`,
-:func:`smcdesign.design.gain_table`, :func:`smcdesign.export.ccode.study_controller_c`).
+:func:`smcdesign.design.gain_table`, :mod:`smcdesign.export.firmware`).
 A bad configuration raises :class:`~smcdesign.errors.ConfigError` naming the file, table
 and key before anything is written (the CLI prints one line and exits with status 2).
 ``analyze`` and ``gains`` check their output before reading the configuration
