@@ -57,6 +57,21 @@ def _current_umask() -> int:
     return mask
 
 
+def _remove_stale_temporaries(target: Path, min_age_s: float = 60.0) -> None:
+    """Remove temporaries of ``target`` left by a writer that was killed (SIGKILL cannot be
+    caught, so its ``.<name>.*.tmp`` stays behind) once a later write has succeeded; only
+    files older than ``min_age_s`` seconds, so that a concurrent writer is not disturbed."""
+    import time
+
+    now = time.time()
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):
+        try:
+            if now - stale.stat().st_mtime > min_age_s:
+                stale.unlink()
+        except OSError:
+            pass
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + ``os.replace``).
 
@@ -74,6 +89,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
+        _remove_stale_temporaries(target)
     except BaseException:
         try:
             os.unlink(tmp)

@@ -71,8 +71,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     res.to_csv(args.out)
     s = res.signals
     rms = rms_error(res.t[:-1], s["r"], s["y"])
-    summary(args, json.dumps({"out": str(args.out), "samples": int(res.u.size),
-                              "rms_error_nm": 1e9 * rms}))
+    from smcdesign._core.io import json_safe
+
+    summary(args, json.dumps(json_safe({"out": str(args.out), "samples": int(res.u.size),
+                                        "rms_error_nm": 1e9 * rms}), allow_nan=False))
     return 0
 
 
