@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -91,11 +90,8 @@ def _cmd_gains(args: argparse.Namespace) -> int:
     study = _load(args)
     t0 = time.perf_counter()
 
-    def progress(i: int, n: int) -> None:
-        if not args.quiet:
-            print(f"  row {i}/{n}", file=sys.stderr)
-
-    table = gain_table(study, progress=progress)
+    # a tqdm bar on stderr when it is a terminal and --quiet is not given
+    table = gain_table(study, progress=not args.quiet)
     write_gain_table(table, out, prefix=args.prefix)
     summary(args, f"wrote {out}: {len(table.rows)} rows ({time.perf_counter() - t0:.1f} s)")
     return 0

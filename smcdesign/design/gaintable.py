@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,6 +23,7 @@ from smcdesign.design.study import StudyConfig
 from smcdesign.sim.references import Sine
 
 __all__ = [
+    "DesignWarning",
     "GAIN_COLUMNS",
     "GainRow",
     "GainTable",
@@ -83,6 +85,24 @@ class GainTable:
     frequency_hz: tuple[float, ...]
     metadata: dict[str, Any]
 
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """One line per row whose simulated rms tracking error exceeds its target
+        (``[grid] error_target_fraction`` of the row's amplitude): a design point that does
+        not do its job, e.g. one that sticks."""
+        frac = float(self.metadata.get("error_target_fraction", 0.02))
+        out = []
+        for k, r in enumerate(self.rows):
+            target_nm = frac * r.amplitude_m * 1e9
+            if not r.rms_error_nm <= target_nm:  # NaN counts as a miss
+                out.append(
+                    f"row {k} (payload {r.payload_kg:g} kg, amplitude {r.amplitude_m:g} m, "
+                    f"{r.frequency_hz:g} Hz): simulated rms error {r.rms_error_nm:.4g} nm "
+                    f"exceeds the target {target_nm:.4g} nm ({100 * frac:g} % of the "
+                    "amplitude); check this design point before using it"
+                )
+        return tuple(out)
+
     def column(self, name: str) -> FloatArray:
         """One column as an array (row order)."""
         if name not in GAIN_COLUMNS:
@@ -98,6 +118,7 @@ class GainTable:
                      "amplitude_m": list(self.amplitude_m),
                      "frequency_hz": list(self.frequency_hz)},
             "rows": [r.to_dict() for r in self.rows],
+            "warnings": list(self.warnings),
         }
 
 
@@ -140,11 +161,20 @@ def gain_table(study: StudyConfig, *, progress: Any = None) -> GainTable:
         "t_final_s": g.t_final,
         "t_start_s": g.t_start,
         "reference_mode": g.mode,
+        "error_target_fraction": g.error_target_fraction,
         "plant": study.mech.to_dict(),
         "friction_true": study.friction_true.to_dict(),
         "friction_nominal": study.friction_nominal.to_dict(),
         "uncertainty": study.uncertainty.to_dict(),
         "instruments": dataclasses.asdict(study.instruments),
     }
-    return GainTable(rows=tuple(rows), payload_kg=g.payload_kg, amplitude_m=g.amplitude_m,
-                     frequency_hz=g.frequency_hz, metadata=meta)
+    table = GainTable(rows=tuple(rows), payload_kg=g.payload_kg, amplitude_m=g.amplitude_m,
+                      frequency_hz=g.frequency_hz, metadata=meta)
+    for line in table.warnings:
+        warnings.warn(f"gain table: {line}", DesignWarning, stacklevel=2)
+    return table
+
+
+class DesignWarning(UserWarning):
+    """A design point of the gain table does not meet its target (see
+    :attr:`GainTable.warnings`)."""

@@ -92,6 +92,8 @@ class GridConfig:
     mode: str = "sine"
     t_final: float = 0.4
     t_start: float = 0.1
+    #: A row whose simulated rms error exceeds this fraction of its amplitude gets a warning.
+    error_target_fraction: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -270,6 +272,8 @@ def study_from_config(config: Any) -> StudyConfig:
         mode=gt.choice("mode", g0.mode, ("sine", "one_minus_cos")),
         t_final=gt.number("t_final", g0.t_final, "s", positive=True),
         t_start=gt.number("t_start", g0.t_start, "s", nonneg=True),
+        error_target_fraction=gt.number("error_target_fraction", g0.error_target_fraction,
+                                        "-", positive=True),
     )
     gt.finish()
     if grid.t_start >= grid.t_final:

@@ -57,6 +57,8 @@ def gain_table_csv(table: GainTable) -> str:
         if key in md:
             buf.write(f"# {key}: {md[key]}\n")
     buf.write("# units: " + ", ".join(f"{k} [{u}]" for k, u in GAIN_COLUMNS.items()) + "\n")
+    for line in table.warnings:
+        buf.write(f"# WARNING: {line}\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(list(GAIN_COLUMNS))
     for r in table.rows:
@@ -106,8 +108,9 @@ def gain_table_header(table: GainTable, *, prefix: str = "smc_gains") -> str:
         f" *   index = (i_payload * {P}_N_AMPLITUDE + i_amplitude) * {P}_N_FREQUENCY"
         f" + i_frequency\n"
         f" * Units: " + ", ".join(f"{k} [{u}]" for k, u in GAIN_COLUMNS.items()) + ".\n"
-        f" * K_mean_V, K_peak_V, rms_error_nm, max_error_nm are simulated statistics.\n"
-        f" */\n"
+        " * K_mean_V, K_peak_V, rms_error_nm, max_error_nm are simulated statistics.\n"
+        + "".join(f" * WARNING: {line.replace('*/', '* /')}\n" for line in table.warnings)
+        + f" */\n"
         f"#ifndef {P}_H\n#define {P}_H\n\n#include <stddef.h>\n"
     )
     if need_math:

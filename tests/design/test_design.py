@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -365,3 +366,31 @@ def test_gain_bound_uses_the_models_stribeck_exponent():
         for vs in (0.015, 0.025)
     )
     assert g2 > 1.5 * expect  # 1.67e-3 vs 0.84e-3 N·m: δ = 2 would overstate the bound 2x
+
+
+def test_gain_table_flags_rows_that_miss_their_target():
+    """A row whose simulated rms error exceeds error_target_fraction of its amplitude is
+    listed in GainTable.warnings, written into the CSV/JSON/C header, and warned."""
+    import warnings as _w
+
+    from smcdesign.design import GainRow, GainTable
+    from smcdesign.export import gain_table_csv, gain_table_header, gain_table_json
+
+    def row(amp: float, rms_nm: float) -> GainRow:
+        return GainRow(payload_kg=0.0, amplitude_m=amp, frequency_hz=1.0, lambda_per_s=150.0,
+                       phi_rad_per_s=0.1, eta_V=0.01, K_fixed_V=0.1, K_mean_V=0.01,
+                       K_peak_V=0.02, rms_error_nm=rms_nm, max_error_nm=2 * rms_nm,
+                       gain_margin_db=3.5, phase_margin_deg=40.0, flexure_hz=126.0)
+
+    table = GainTable(rows=(row(1e-6, 5.0), row(5e-6, 584.0)), payload_kg=(0.0,),
+                      amplitude_m=(1e-6, 5e-6), frequency_hz=(1.0,),
+                      metadata={"error_target_fraction": 0.02, "version": "0.1.0"})
+    # 2 % of 1 µm = 20 nm (met by 5 nm), of 5 µm = 100 nm (missed by 584 nm)
+    assert len(table.warnings) == 1 and "584 nm exceeds the target 100 nm" in table.warnings[0]
+    assert "# WARNING: row 1" in gain_table_csv(table)
+    assert json.loads(gain_table_json(table))["warnings"] == list(table.warnings)
+    assert " * WARNING: row 1" in gain_table_header(table)
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        assert GainTable(rows=(row(1e-6, 5.0),), payload_kg=(0.0,), amplitude_m=(1e-6,),
+                         frequency_hz=(1.0,), metadata={}).warnings == ()
