@@ -3,6 +3,7 @@
 ::
 
     smcdesign reproduce --out DIR [--config RIG.toml] [--quick] [--nominal identified|config]
+                        [--format png|pdf|svg]
     smcdesign simulate  --config RUN.toml --out RUN.csv
 
 The work is done by :func:`smcdesign.study.run.run_study` and
@@ -51,7 +52,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                                  f"{str(args.config)!r} is inside {str(out / sub)!r}, "
                                  "which reproduce writes)")
     tb = Testbed.load(args.config) if args.config else None
-    res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal)
+    res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal,
+                    fig_format=args.format)
     n_yes = sum(c["reproduced"] == "yes" for c in res.claims)
     summary(args, f"wrote {Path(args.out) / 'report.md'}: {n_yes}/{len(res.claims)} claims "
                   "reproduced")
@@ -93,6 +95,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--nominal", choices=("identified", "config"), default="identified",
                    help="controller model: identified on the rig first (default) or the "
                    "testbed's [nominal] hand estimate")
+    p.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                   help="file format of the figures in figures/ (default: png); the report "
+                   "links the files written")
     p.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("simulate", help="one closed-loop run from a TOML config, to CSV",

@@ -2,9 +2,10 @@
 
 ``run_study(out_dir)`` runs every experiment of the paper (Figs. 2–12) plus the as-printed
 variable-gain variant and the conventional controller with twice the gain, writes
-``report.md``, ``metrics.json`` and ``figures/*.png`` (all atomically) and returns the
-metrics. The comparison is the paper's: the conventional SMC gets K = mean of the variable
-gain measured on the sine test, and 2K; nothing else differs between the controllers.
+``report.md``, ``metrics.json`` and ``figures/*.png`` (or ``.pdf``, ``.svg``: ``fig_format``;
+all atomically) and returns the metrics. The comparison is the paper's: the conventional SMC
+gets K = mean of the variable gain measured on the sine test, and 2K; nothing else differs
+between the controllers.
 
 This module does the computation; the claim table is :mod:`smcdesign.study.claims`, the
 Markdown report :mod:`smcdesign.study.report` and the figures :mod:`smcdesign.study.plots`.
@@ -193,7 +194,7 @@ def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> floa
 
 def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
               quick: bool = False, nominal: str = "identified",
-              progress: Any = None) -> StudyResult:
+              progress: Any = None, fig_format: str = "png") -> StudyResult:
     """Run the paper's study on the virtual testbed and write the report to ``out_dir``.
 
     Parameters
@@ -212,6 +213,8 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         ``True``: a progress bar over the study's stages on stderr (when it is a terminal);
         a callable ``(i, n)`` is called after each stage (:class:`smcdesign._core.progress.
         Stages`).
+    fig_format : {"png", "pdf", "svg"}
+        File format of every figure in ``figures/`` (the report links the files written).
     """
     from smcdesign._core.progress import Stages
 
@@ -221,6 +224,9 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
 
     if nominal not in ("identified", "config"):
         raise ValueError(f"nominal must be 'identified' or 'config', got {nominal!r}")
+    if fig_format not in plots.FIGURE_FORMATS:
+        raise ValueError(f"fig_format must be one of {list(plots.FIGURE_FORMATS)}, "
+                         f"got {fig_format!r}")
     tb = testbed or Testbed.load()
     stages = Stages(progress, total=5, desc="reproduce")
     out = Path(out_dir)
@@ -292,21 +298,23 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     }
     result.claims = _claims(result.experiments, result.extra)
 
-    # figures
+    # figures, in ``fig_format``; titles and units from each run's data
     def save(fig: Any, name: str) -> str:
-        atomic_savefig(fig, figs / name, dpi=110)
+        fname = f"{name}.{fig_format}"
+        atomic_savefig(fig, figs / fname, dpi=110)
         import matplotlib.pyplot as plt
 
         plt.close(fig)
-        return f"figures/{name}"
+        return f"figures/{fname}"
 
     fig_paths: dict[str, str] = {}
     fig_paths["fig02"] = save(plots.friction_map_figure(
-        fmap["velocity"] * 1e6, fmap["volts"], "Fig. 2 — friction–velocity map (virtual rig)",
-        vgrid * 1e6, true_v), "fig02_friction_map.png")
+        fmap["velocity"], fmap["volts"], "Fig. 2 — friction–velocity map (virtual rig)",
+        vgrid, true_v), "fig02_friction_map")
     fig_paths["fig03"] = save(plots.open_loop_figure(
-        ol.t[:-1], ol.slide_position[:-1] * 1e6, volts, "Fig. 3 — open-loop response to 100 mV"),
-        "fig03_open_loop_100mV.png")
+        ol.t[:-1], ol.slide_position[:-1], volts,
+        f"Fig. 3 — open-loop response to {volts.max() * 1e3:.3g} mV"),
+        "fig03_open_loop_100mV")
     titles = {
         "vgsmc": "proposed (variable gain)",
         "smc": f"conventional, K = {info['K_fixed_V']:.3f} V",
@@ -324,25 +332,26 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         if name.endswith("_payload"):
             title = f"{title}, slide +{info['payload_kg']:g} kg"
         if "sine" in name:
-            if "5um" in name:
-                title = f"{title} (5 µm)"
+            test = plots.describe_sine(t, s["r"])
             fig_paths[f"{name}_track"] = save(plots.tracking_figure(
-                t, s["r"], s["y"], f"{title}: 1 µm, 2 Hz sine"), f"{name}_tracking.png")
+                t, s["r"], s["y"], f"{title}: {test}"), f"{name}_tracking")
             fig_paths[f"{name}_volts"] = save(plots.voltage_figure(
-                t, s["v_cmd"], f"{title}: control voltage"), f"{name}_voltage.png")
+                t, s["v_cmd"], f"{title}: control voltage, {test}"), f"{name}_voltage")
             if ctrl.startswith("vgsmc"):
                 fig_paths[f"{name}_K"] = save(plots.gain_figure(
-                    t, s["K"], f"{title}: switching gain", float(np.mean(s["K"]))),
-                    f"{name}_gain.png")
+                    t, s["K"], f"{title}: switching gain, {test}", float(np.mean(s["K"]))),
+                    f"{name}_gain")
         else:
             fig_paths[f"{name}_step"] = save(plots.step_figure(
-                t, s["r"], s["y"], s["v_cmd"], f"{title}: {name.split('_step_')[1]} step"),
-                f"{name}.png")
+                t, s["r"], s["y"], s["v_cmd"], f"{title}: {plots.describe_step(s['r'])}"),
+                name)
+    ref = runs["vgsmc_sine_1um_2hz"]
     fig_paths["cmp"] = save(plots.comparison_figure(
-        runs["vgsmc_sine_1um_2hz"].t[:-1], runs["vgsmc_sine_1um_2hz"].signals["r"],
+        ref.t[:-1], ref.signals["r"],
         {titles[k.split("_sine")[0]]: runs[k].signals["y"] for k in
          ("vgsmc_sine_1um_2hz", "smc_sine_1um_2hz", "smc2x_sine_1um_2hz")},
-        "1 µm, 2 Hz sine: tracking error"), "comparison_sine_error.png")
+        f"{plots.describe_sine(ref.t[:-1], ref.signals['r'])}: tracking error"),
+        "comparison_sine_error")
 
     metrics_doc = result.to_dict()
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics_doc), indent=2) + "\n")
