@@ -53,7 +53,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                                  "which reproduce writes)")
     tb = Testbed.load(args.config) if args.config else None
     res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal,
-                    fig_format=args.format)
+                    fig_format=args.format, progress=not args.quiet)
     n_yes = sum(c["reproduced"] == "yes" for c in res.claims)
     summary(args, f"wrote {Path(args.out) / 'report.md'}: {n_yes}/{len(res.claims)} claims "
                   "reproduced")

@@ -237,7 +237,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     if nominal == "identified":
         from smcdesign.rig.identify import identify_testbed
 
-        ident = identify_testbed(tb)
+        ident = identify_testbed(tb)  # (its own stages are not shown: one bar at a time)
         tb = tb.with_nominal(j_hat=ident.inertia, friction_hat=ident.friction)
         sweep = ident.sweep
         for name, doc in (("static", ident.static_fit), ("drive", ident.drive_fit),
