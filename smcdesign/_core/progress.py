@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["track", "Stages", "Progress"]
+__all__ = ["track", "Stages", "Busy", "Progress"]
 
 T = TypeVar("T")
 
@@ -88,3 +88,45 @@ class Stages:
         """Remove the bar."""
         if self._bar is not None:
             self._bar.close()
+
+
+class Busy:
+    """A progress indicator for one long call whose steps are not visible (a solver): the
+    elapsed time on stderr, refreshed twice a second, when stderr is a terminal and
+    ``enabled``; nothing otherwise. Use as a context manager.
+
+    Examples
+    --------
+    >>> with Busy("fit", enabled=False):
+    ...     pass
+    """
+
+    def __init__(self, desc: str, *, enabled: bool = True):
+        self.desc = desc
+        self.enabled = bool(enabled) and sys.stderr.isatty()
+        self._stop: Any = None
+        self._thread: Any = None
+
+    def __enter__(self) -> Busy:
+        if self.enabled:
+            import threading
+
+            from tqdm import tqdm
+
+            bar = tqdm(total=None, desc=self.desc, file=sys.stderr, leave=False,
+                       bar_format="{desc}: {elapsed}", dynamic_ncols=True)
+            self._stop = threading.Event()
+
+            def tick() -> None:
+                while not self._stop.wait(0.5):
+                    bar.refresh()
+                bar.close()
+
+            self._thread = threading.Thread(target=tick, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._stop is not None:
+            self._stop.set()
+            self._thread.join(timeout=2.0)

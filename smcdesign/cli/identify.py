@@ -123,9 +123,13 @@ def _finish(result: Any, args: argparse.Namespace, what: str,
     return 0
 
 
-def _fit(estimator: Any, data: Any, force: bool) -> Any:
-    """``estimator.fit(data)``; with ``--force`` refusals become recorded warnings."""
-    return estimator.fit(data, force=True) if force else estimator.fit(data)
+def _fit(estimator: Any, data: Any, force: bool, quiet: bool = False) -> Any:
+    """``estimator.fit(data)``, with the elapsed time on stderr while it runs (a terminal,
+    not ``--quiet``); with ``--force`` refusals become recorded warnings."""
+    from smcdesign._core.progress import Busy
+
+    with Busy(f"fitting {type(estimator).__name__}", enabled=not quiet):
+        return estimator.fit(data, force=True) if force else estimator.fit(data)
 
 
 def _cmd_static(args: argparse.Namespace) -> int:
@@ -138,7 +142,7 @@ def _cmd_static(args: argparse.Namespace) -> int:
         args.data, {"velocity": args.velocity_col, "force": args.force_col}, scale=scale
     )
     est = StaticFrictionFit(asymmetric=args.asymmetric, robust=args.robust)
-    fit = _fit(est, data, args.force)
+    fit = _fit(est, data, args.force, args.quiet)
     r: Any = fit.result_
     p = r.params
     return _finish(r, args, f"static fit of {r.n} points: Fc={p.fc:.6g} Fs={p.fs:.6g} "
@@ -161,9 +165,12 @@ def _cmd_dynamic(args: argparse.Namespace) -> int:
         {"time": args.time_col, "input": args.input_col, "position": args.position_col},
         scale=scale,
     )
-    fit = DynamicFrictionFit(
-        static, inertia, static_stderr=stderr, verbose=args.verbose
-    ).fit(data)
+    from smcdesign._core.progress import Busy
+
+    with Busy("fitting DynamicFrictionFit (IPOPT)", enabled=not (args.quiet or args.verbose)):
+        fit = DynamicFrictionFit(
+            static, inertia, static_stderr=stderr, verbose=args.verbose
+        ).fit(data)
     r: Any = fit.result_
     if not r.success:  # nothing is written for a fit that did not converge
         from smcdesign.errors import SolverError
@@ -187,7 +194,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         scale=scale,
     )
     est = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric")
-    fit = _fit(est, data, args.force)
+    fit = _fit(est, data, args.force, args.quiet)
     r: Any = fit.result_
     forced = list(getattr(fit, "forced_", None) or [])
     if not r.success:  # rank-deficient: the parameters are arbitrary along some directions

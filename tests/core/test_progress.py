@@ -59,3 +59,26 @@ class _Eta:
 
 class _Point:
     lam, phi, eta, K_fixed = _Lam(), _Phi(), _Eta(), 0.1
+
+
+def test_busy_shows_the_elapsed_time_on_a_terminal_only(monkeypatch):
+    import io
+    import sys
+    import time
+
+    from smcdesign._core.progress import Busy
+
+    class Term(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    term = Term()
+    monkeypatch.setattr(sys, "stderr", term)
+    with Busy("fitting X"):
+        time.sleep(0.7)  # at least one refresh (every 0.5 s)
+    assert "fitting X" in term.getvalue()
+    quiet = Term()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    with Busy("fitting X", enabled=False):
+        pass
+    assert quiet.getvalue() == ""
