@@ -188,14 +188,33 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     _check_paths(args, {"--time-col": args.time_col, "--position-col": args.position_col,
                         "--force-col": args.force_col})
     scale = _parse_scale(args.scale, ("time", "position", "force"))
-    data = load_data(
-        args.data,
-        {"time": args.time_col, "position": args.position_col, "force": args.force_col},
-        scale=scale,
-    )
-    est = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric")
+    cols = {"time": args.time_col, "position": args.position_col, "force": args.force_col}
+    data = load_data(args.data, cols, scale=scale)
+    # the validation record is read before the fit, so that a bad file fails early
+    vdata = load_data(args.validate, cols, scale=scale) if args.validate else None
+    est = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric",
+                   processing=args.processing)
     fit = _fit(est, data, args.force, args.quiet)
     r: Any = fit.result_
+    vmsg = ""
+    if vdata is not None:
+        rel = fit.validate(vdata)
+        vmsg = f"; relative force error {rel:.3g} % on {args.validate}"
+        fitted = r
+
+        class _Validated:  # the fit JSON with a "validation" entry; same plot
+            def to_dict(self) -> dict[str, Any]:
+                d: dict[str, Any] = fitted.to_dict()
+                d["validation"] = {"data": str(args.validate),
+                                   "relative_force_error_percent": rel}
+                return d
+
+            def plot(self) -> Any:
+                return fitted.plot()
+
+        out: Any = _Validated()
+    else:
+        out = r
     forced = list(getattr(fit, "forced_", None) or [])
     if not r.success:  # rank-deficient: the parameters are arbitrary along some directions
         if not args.force:
@@ -204,9 +223,10 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             raise FitError(f"drive fit refused: {r.message}; --force writes it anyway")
         forced.append(r.message)
     p = r.params
-    return _finish(r, args, f"drive fit of {r.n} samples: J={p['inertia']:.6g} "
-                            f"b={p['viscous']:.6g} Fc={p['coulomb']:.6g} "
-                            f"offset={p['offset']:.6g}, condition {r.condition_number:.3g}",
+    return _finish(out, args, f"drive fit of {r.n} samples: J={p['inertia']:.6g} "
+                              f"b={p['viscous']:.6g} Fc={p['coulomb']:.6g} "
+                              f"offset={p['offset']:.6g}, condition "
+                              f"{r.condition_number:.3g}{vmsg}",
                    forced)
 
 
@@ -288,6 +308,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     pv.add_argument(
         "--asymmetric", action="store_true",
         help="one Coulomb level per direction (then no separate offset)",
+    )
+    pv.add_argument(
+        "--processing", choices=("filtered", "idim"), default="filtered",
+        help="signal processing: 'filtered' (default; same filter on position, torque and "
+        "Coulomb regressor, dead-band) or 'idim' (published IDIM-LS: Butterworth on "
+        "position and force, parallel decimation of force and regressors)",
+    )
+    pv.add_argument(
+        "--validate", metavar="DATA2",
+        help="cross-test validation record (same columns and --scale): its relative force "
+        "error 100·|y − Φθ|/|y| [%%] is printed and stored in the JSON's \"validation\"",
     )
     _force_option(pv)
     pv.set_defaults(func=_cmd_drive)

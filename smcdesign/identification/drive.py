@@ -27,6 +27,17 @@ example the mean inertia error over 200 torque-noise draws is +0.03 % ± 0.03 %,
 torque-record noise scatters it by 0.43 % (2 s record). The fit works on closed-loop data:
 the torque is correlated with the measurement noise only at the (filtered-out) high
 frequencies.
+
+``processing="idim"`` is the standard IDIM-LS processing as published for the EMPS benchmark
+(Janot, Gautier, Brunot, "Data Set and Reference Models of EMPS", 2019): the position is
+low-pass filtered with a zero-phase Butterworth filter (``scipy.signal.filtfilt``, cut-off by
+default fs/10 — 100 Hz at the EMPS's 1 kHz, five times its 20 Hz position-loop bandwidth, the
+description's rule ω_fq ≥ 5 ω_dyn); velocity and acceleration are central differences of it;
+the force is passed through the same Butterworth filter; then the force and every regressor
+column (acceleration, velocity, sign of the velocity, constant) are decimated in parallel by
+the same decimation filter (``scipy.signal.decimate``, zero-phase order-8 Chebyshev, cut-off
+0.8·fs/(2·k); the default k = fs/cut-off puts it at 0.4× the Butterworth cut-off, 40 Hz on the
+EMPS, the description's ω_Fp ≥ 2 ω_dyn). No dead-band is applied unless ``deadband`` is given.
 """
 
 from __future__ import annotations
@@ -40,7 +51,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter, sosfiltfilt
+from scipy.signal import butter, decimate, filtfilt, sosfiltfilt
 
 from smcdesign.errors import DataError, FitError
 from smcdesign.identification._common import (
@@ -117,6 +128,8 @@ class DriveFitResult(FitResult):
     n_total: int
     cutoff_hz: float
     deadband: float
+    processing: str = "filtered"
+    decimation: int = 1
     units: Mapping[str, str] = dataclasses.field(
         default_factory=lambda: {
             "time": "s", "position": "rad", "force": "N·m", "inertia": "kg·m²",
@@ -142,7 +155,8 @@ class DriveFitResult(FitResult):
             "fit": {
                 "rmse": self.rmse, "r2": self.r2, "n": self.n, "n_total": self.n_total,
                 "condition_number": self.condition_number, "cutoff_hz": self.cutoff_hz,
-                "deadband": self.deadband,
+                "deadband": self.deadband, "processing": self.processing,
+                "decimation": self.decimation,
             },
             **self._status_dict(),
         }
@@ -187,9 +201,13 @@ class DriveFit(Estimator):
         Speeds |v| below this [rad/s] are excluded (default 10 % of the largest |v|).
     coulomb : {"symmetric", "asymmetric"}
         One Coulomb level plus an offset, or one level per direction (no offset).
-    zoh_align : bool
+    zoh_align : bool, optional
         Average consecutive torque samples (u_{k−1} + u_k)/2: a torque held over
-        [t_k, t_{k+1}) acts, at t_k, half from each side (default True).
+        [t_k, t_{k+1}) acts, at t_k, half from each side (default True with
+        ``processing="filtered"``, False with ``"idim"``: the published IDIM-LS does not shift
+        the force, and on the EMPS record, whose force is the controller output computed
+        from the position of the same sample, the half-sample shift moves the viscous
+        estimate by +2 % and the Coulomb by −1.6 %).
     stderr_method : {"jackknife", "newey-west"}
         Standard errors from a delete-one-block jackknife over contiguous time blocks
         (default), or from a Newey-West (Bartlett) covariance with lag ``hac_lag``. The
@@ -206,6 +224,13 @@ class DriveFit(Estimator):
         ``stderr_method="newey-west"``.
     cond_threshold : float
         Warn when the condition number of the scaled regressor exceeds this (default 1e3).
+    processing : {"filtered", "idim"}
+        ``"filtered"`` (default): the processing described in the module docstring (same
+        Butterworth on position and torque, filtered Coulomb regressor, dead-band, plain
+        down-sampling). ``"idim"``: the published IDIM-LS processing of the EMPS benchmark
+        (Butterworth on position and force, then parallel ``scipy.signal.decimate`` of the
+        force and the regressors; ``cutoff_hz`` default fs/10, ``decimate`` default
+        fs/cut-off, no dead-band unless ``deadband`` is given).
 
     Attributes
     ----------
@@ -232,6 +257,7 @@ class DriveFit(Estimator):
         "filter_order": Integer(1),
         "decimate": Integer(1, optional=True),
         "hac_lag": Integer(1, optional=True),
+        "processing": Choice(("filtered", "idim")),
     }
     _extra_fitted = {"condition_number_": "condition_number"}
 
@@ -243,11 +269,12 @@ class DriveFit(Estimator):
         decimate: int | None = None,
         deadband: float | None = None,
         coulomb: str = "symmetric",
-        zoh_align: bool = True,
+        zoh_align: bool | None = None,
         stderr_method: str = "jackknife",
         n_blocks: int | None = None,
         hac_lag: int | None = None,
         cond_threshold: float = 1e3,
+        processing: str = "filtered",
     ) -> None:
         self.cutoff_hz = cutoff_hz
         self.filter_order = filter_order
@@ -259,6 +286,7 @@ class DriveFit(Estimator):
         self.n_blocks = n_blocks
         self.hac_lag = hac_lag
         self.cond_threshold = cond_threshold
+        self.processing = processing
 
     def fit(self, data: MeasuredData | Mapping[str, ArrayLike], *,
             force: bool = False) -> DriveFit:
@@ -295,7 +323,14 @@ class DriveFit(Estimator):
                 "differentiates and needs a constant sample time"
             )
 
-    def _fit(self, md: MeasuredData) -> DriveFitResult:
+    def _regressors(
+        self, md: MeasuredData, deadband: float | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, list[str],
+               float, float, int, float]:
+        """Time, regressor, force, velocity, acceleration of the samples used; names;
+        cut-off, dead-band, decimation and sample time."""
+        if self.processing == "idim":
+            return self._regressors_idim(md, deadband)
         t = md["time"]
         T = float(np.median(np.diff(t)))
         fs = 1.0 / T
@@ -306,7 +341,7 @@ class DriveFit(Estimator):
             )
         theta = md["position"]
         u = np.array(md["force"], dtype=float)
-        if self.zoh_align:
+        if self.zoh_align is None or self.zoh_align:
             u = np.concatenate([[u[0]], 0.5 * (u[1:] + u[:-1])])
         n_edge = int(math.ceil(2.0 * fs / cutoff))
         if t.size < 4 * n_edge + 20:
@@ -322,7 +357,8 @@ class DriveFit(Estimator):
         vmax = float(np.max(np.abs(v[n_edge:-n_edge])))
         if vmax == 0:
             raise DataError(f"{md.where('position')}: the drive never moves")
-        db = self.deadband if self.deadband is not None else 0.1 * vmax
+        db = deadband if deadband is not None else (
+            self.deadband if self.deadband is not None else 0.1 * vmax)
         # Coulomb regressors at the full rate, passed through the same filter as the torque:
         # the filter smears each torque step at a reversal over its impulse response, so the
         # regressor must be smeared identically
@@ -349,9 +385,88 @@ class DriveFit(Estimator):
                 f"with v < -{db:.3g} rad/s away from reversals; the drive must move both ways"
             )
         cols = [a[idx], vk, coul[0][idx], coul[1][idx]]
-        y = uf[idx]
-        td = t[idx]
         X = np.column_stack(cols)
+        return t[idx], X, uf[idx], vk, a[idx], names, float(cutoff), float(db), k, T
+
+    def _regressors_idim(
+        self, md: MeasuredData, deadband: float | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, list[str],
+               float, float, int, float]:
+        t = md["time"]
+        T = float(np.median(np.diff(t)))
+        fs = 1.0 / T
+        cutoff = self.cutoff_hz if self.cutoff_hz is not None else fs / 10.0
+        if cutoff >= 0.5 * fs:
+            raise FitError(
+                f"cutoff_hz={cutoff:g} must be below the Nyquist frequency {0.5 * fs:g} Hz"
+            )
+        k = self.decimate or max(1, int(round(fs / cutoff)))
+        u = np.array(md["force"], dtype=float)
+        if self.zoh_align:
+            u = np.concatenate([[u[0]], 0.5 * (u[1:] + u[:-1])])
+        n_edge = int(math.ceil(2.0 * fs / cutoff))
+        trim = max(int(math.ceil(n_edge / k)), 10)
+        if t.size // k < 2 * trim + 20 or t.size < 4 * n_edge + 20:
+            raise DataError(
+                f"{md.source}: {t.size} samples are too few for a {cutoff:g} Hz filter and "
+                f"decimation by {k} at {fs:g} Hz; record longer"
+            )
+        b, a_ = butter(self.filter_order, cutoff, fs=fs)
+        qf = filtfilt(b, a_, md["position"])
+        uf = filtfilt(b, a_, u)
+        v = np.gradient(qf, T)
+        acc = np.gradient(v, T)
+        if self.coulomb == "symmetric":
+            coul = [np.sign(v), np.ones(v.size)]
+            names = ["inertia", "viscous", "coulomb", "offset"]
+        else:
+            coul = [(v > 0).astype(float), -(v < 0).astype(float)]
+            names = ["inertia", "viscous", "coulomb", "coulomb_neg"]
+
+        def dec(x: FloatArray) -> FloatArray:
+            if k == 1:
+                return x
+            return np.asarray(decimate(x, k, zero_phase=True), dtype=float)
+
+        cols = [dec(acc), dec(v), dec(coul[0]), dec(coul[1])]
+        y = dec(uf)
+        td = t[::k][: y.size]
+        sl = slice(trim, y.size - trim)
+        X = np.column_stack(cols)[sl]
+        y, td = y[sl], td[sl]
+        vk, ak = X[:, 1], X[:, 0]
+        if not np.any(vk != 0):
+            raise DataError(f"{md.where('position')}: the drive never moves")
+        db = (self.deadband if deadband is None else deadband) or 0.0
+        keep = np.abs(vk) > db
+        X, y, td = X[keep], y[keep], td[keep]
+        vk, ak = vk[keep], ak[keep]
+        npos, nneg = int(np.sum(vk > 0)), int(np.sum(vk < 0))
+        if npos < 10 or nneg < 10:
+            raise DataError(
+                f"{md.where('position')}: only {npos} samples with v > {db:.3g} and {nneg} "
+                f"with v < -{db:.3g} rad/s; the drive must move both ways"
+            )
+        return td, X, y, vk, ak, names, float(cutoff), float(db), k, T
+
+    def validate(self, data: MeasuredData | Mapping[str, ArrayLike]) -> float:
+        """Relative force error [%] 100·‖y − Φθ‖/‖y‖ of the fitted parameters on ``data``.
+
+        ``data`` (signals as for :meth:`fit`, e.g. a cross-test validation record) is
+        processed like the fitting record (same filter, decimation and dead-band).
+        """
+        from smcdesign.identification.data import as_measured
+
+        res: DriveFitResult = self.result_  # type: ignore[assignment]
+        md = as_measured(data, self._signals)
+        self._validate(md)
+        _td, X, y, _v, _a, names, _c, _db, _k, _T = self._regressors(md, res.deadband)
+        coef = np.array([res.params[nm] for nm in names])
+        return float(100.0 * np.linalg.norm(y - X @ coef) / np.linalg.norm(y))
+
+    def _fit(self, md: MeasuredData) -> DriveFitResult:
+        td, X, y, vk, ak, names, cutoff, db, k, T = self._regressors(md)
+        fs = 1.0 / T
         scale = np.linalg.norm(X, axis=0)
         scale[scale == 0] = 1.0
         Xs = X / scale
@@ -395,13 +510,15 @@ class DriveFit(Estimator):
             predicted=pred,
             residuals=resid,
             velocity=vk,
-            acceleration=a[idx],
+            acceleration=ak,
             rmse=metrics["rmse"],
             r2=metrics["r2"],
             n=int(metrics["n"]),
-            n_total=int(t.size),
+            n_total=int(md["time"].size),
             cutoff_hz=float(cutoff),
             deadband=float(db),
+            processing=self.processing,
+            decimation=int(k),
             success=success,
             message=message + no_stderr,
             covariance=cov,
