@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smcdesign._core.validate import real
-from smcdesign.friction import StribeckSide, as_friction_model, steady_state_map
+from smcdesign.friction import UNCERTAIN_FIELDS, StribeckSide, as_friction_model, steady_state_map
 from smcdesign.sim.references import Reference
 
 __all__ = [
@@ -36,7 +36,7 @@ FloatArray = NDArray[np.float64]
 
 #: LuGre fields that enter the steady-state friction map (the gain bound).
 _STATIC_FIELDS = ("fc", "fs", "vs", "sigma2", "fc_neg", "fs_neg", "vs_neg", "sigma2_neg")
-_FRICTION_FIELDS = ("sigma0", "sigma1") + _STATIC_FIELDS
+_FRICTION_FIELDS = UNCERTAIN_FIELDS  # σ0, σ1 and the static fields above
 
 
 def _finite(name: str, value: Any, unit: str, *, positive: bool = False,

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from smcdesign.friction.base import (
+    UNCERTAIN_FIELDS,
     FrictionModel,
     FrictionParams,
     FrictionResponse,
@@ -39,6 +40,7 @@ MODELS["dahl"] = Dahl
 MODELS["gms"] = GMS
 
 __all__ = [
+    "UNCERTAIN_FIELDS",
     "FrictionModel",
     "FrictionParams",
     "FrictionResponse",

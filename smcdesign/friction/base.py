@@ -37,6 +37,7 @@ from smcdesign.errors import NonFiniteStateError, SolverError
 from smcdesign.friction.stribeck import StribeckSide
 
 __all__ = [
+    "UNCERTAIN_FIELDS",
     "FrictionModel",
     "FrictionParams",
     "FrictionResponse",
@@ -45,6 +46,11 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: The friction quantities an uncertainty box or a Monte Carlo draw may vary: the presliding
+#: stiffness σ0, the micro-damping σ1 and the steady-state map's terms of each side.
+UNCERTAIN_FIELDS: tuple[str, ...] = ("sigma0", "sigma1", "fc", "fs", "vs", "sigma2", "fc_neg",
+                                     "fs_neg", "vs_neg", "sigma2_neg")
 
 
 class FrictionParams:
@@ -476,6 +482,41 @@ class FrictionModel(ABC):
         from smcdesign.errors import ModelError
 
         raise ModelError(f"{type(self).__name__} cannot change its stiffness")
+
+    def scaled(self, factors: Mapping[str, float]) -> FrictionModel:
+        """The same model with parameter fields multiplied by ``factors``.
+
+        ``sigma0`` scales the small-motion stiffness (:meth:`with_stiffness`); any other key
+        is a field of the parameter set. A negative-side field left unset (``fc_neg = None``:
+        same as ``fc``) is scaled from its positive-side twin's value.
+
+        Raises
+        ------
+        ModelError
+            If the parameter set has no such field.
+        ValueError
+            If the scaled set is not valid (the parameter class's own validation).
+        """
+        from smcdesign.errors import ModelError
+
+        fm: FrictionModel = self
+        rest = {k: v for k, v in factors.items() if k != "sigma0"}
+        if "sigma0" in factors:
+            fm = fm.with_stiffness(factors["sigma0"] * fm.stiffness())
+        if not rest:
+            return fm
+        params = fm.params
+        names = {f.name for f in dataclasses.fields(params)}
+        changes: dict[str, float] = {}
+        for k, s in rest.items():
+            if k not in names:
+                raise ModelError(f"friction model {fm.kind!r} has no field {k!r} to scale "
+                                 f"(fields: {', '.join(sorted(names))})")
+            v = getattr(params, k)
+            if v is None and k.endswith("_neg"):  # unset negative side: the twin's value
+                v = getattr(params, k[: -len("_neg")])
+            changes[k] = s * float(v)
+        return type(fm)(dataclasses.replace(params, **changes), rtol=fm.rtol, atol=fm.atol)
 
     def to_dict(self) -> dict[str, Any]:
         """``{"model": kind, **params}`` (the config's ``[rig.friction]`` table)."""

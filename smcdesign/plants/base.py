@@ -169,10 +169,6 @@ class PlantModel:
             raise ModelError(f"plant {self.name!r} cannot change its inertia")
         return self.with_mech(self.set_inertia(self.mech, inertia))
 
-    def cache_key(self) -> tuple[Any, ...]:
-        """What determines the dynamics (for caches of compiled functions)."""
-        return (self.name, repr(self.mech), self.friction, self.states)
-
     # ---- numeric evaluation -----------------------------------------------------------------
     def dynamics(self, t: float, x: ArrayLike, u: ArrayLike, params: Any = None) -> FloatArray:
         """Numeric right-hand side in python-control order ``(t, x, u, params)``."""

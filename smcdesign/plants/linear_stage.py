@@ -15,7 +15,6 @@ and amplifier together, N/V).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -203,9 +202,3 @@ def from_table(table: Mapping[str, Any], friction: Any) -> PlantModel:
     """``[rig.plant] kind = "linear_stage"``: the fields of :class:`LinearStageParams`."""
     return linear_stage(LinearStageParams.from_dict(table), friction)
 
-
-def load_mode_hz(p: LinearStageParams) -> float:
-    """Undamped frequency of the load mode [Hz] (carriage free): sqrt(k (1/m + 1/m_l))/2π."""
-    if not p.flexible:
-        return math.inf
-    return math.sqrt(p.load_stiffness * (1 / p.mass + 1 / p.load_mass)) / (2 * math.pi)

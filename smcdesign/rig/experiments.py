@@ -205,6 +205,12 @@ class _DriveController(DiscreteController):
                 raise ValueError("filters must be finite rows [b0, b1, b2, a1, a2]")
         self.filters = rows
 
+    def initial_state(self, y0: float = 0.0) -> FloatArray:
+        """At rest at measured position ``y0``: θ_prev = y0 / transmission, all else 0."""
+        x = np.zeros(self.nc)
+        x[0] = y0 / self.transmission
+        return x
+
     def _filter_states(self) -> tuple[str, ...]:
         return tuple(f"filter{i}_{j}" for i in range(len(self.filters)) for j in (1, 2))
 
@@ -241,11 +247,6 @@ class VelocityPI(_DriveController):
         self.inertia_ff = nonnegative("inertia_ff", inertia_ff, None)
         self.state_names = ("theta_prev", "integral", *self._filter_states())
 
-    def initial_state(self, y0: float = 0.0) -> FloatArray:
-        x = np.zeros(self.nc)
-        x[0] = y0 / self.transmission
-        return x
-
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
         theta = y / self.transmission
         w = (theta - xc[0]) / self.T
@@ -276,11 +277,6 @@ class PositionPD(_DriveController):
         self.kp = positive("kp", kp, None)
         self.kd = nonnegative("kd", kd, None)
         self.state_names = ("theta_prev", *self._filter_states())
-
-    def initial_state(self, y0: float = 0.0) -> FloatArray:
-        x = np.zeros(self.nc)
-        x[0] = y0 / self.transmission
-        return x
 
     def step_expr(self, xc: Any, y: Any, ref: Any) -> tuple[Any, Any, Any]:
         theta = y / self.transmission

@@ -30,7 +30,6 @@ the metrics of a draw are bitwise equal to those of that single run
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import numbers
 from collections.abc import Iterable, Mapping
@@ -43,7 +42,7 @@ from numpy.typing import NDArray
 from smcdesign._core.progress import Progress, track
 from smcdesign._core.validate import real
 from smcdesign.errors import ModelError, SmcDesignError
-from smcdesign.friction import FrictionModel
+from smcdesign.friction import UNCERTAIN_FIELDS, FrictionModel
 from smcdesign.plants.base import PlantModel
 
 __all__ = [
@@ -55,7 +54,6 @@ __all__ = [
     "METRIC_UNITS",
     "FRICTION_FIELDS",
     "RUN_ERRORS",
-    "scaled_friction",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -72,10 +70,8 @@ METRIC_UNITS: dict[str, str] = {
 #: Names of the per-run metrics (columns of :class:`BatchResult`), in order.
 METRICS: tuple[str, ...] = tuple(METRIC_UNITS)
 
-#: Friction fields a :class:`Draw` may scale (those of the ``[uncertainty]`` box): the
-#: presliding stiffness σ0, the micro-damping σ1 and the static map's terms of each side.
-FRICTION_FIELDS: tuple[str, ...] = ("sigma0", "sigma1", "fc", "fs", "vs", "sigma2", "fc_neg",
-                                    "fs_neg", "vs_neg", "sigma2_neg")
+#: Friction fields a :class:`Draw` may scale (those of the ``[uncertainty]`` box).
+FRICTION_FIELDS: tuple[str, ...] = UNCERTAIN_FIELDS
 
 #: Exceptions that end one run of a batch as a failure (recorded, the batch goes on): the
 #: toolbox's own errors (a non-finite state, a model that cannot be built), parameter
@@ -154,8 +150,9 @@ class Draw:
         return (self.inertia_factor, tuple(self.friction_scale.items()), self.payload_kg)
 
     def friction(self, base: FrictionModel) -> FrictionModel:
-        """The rig's friction ``base`` with this draw's factors (:func:`scaled_friction`)."""
-        return scaled_friction(base, self.friction_scale)
+        """The rig's friction ``base`` with this draw's factors
+        (:meth:`FrictionModel.scaled <smcdesign.friction.FrictionModel.scaled>`)."""
+        return base.scaled(self.friction_scale)
 
     def plant(self, base: PlantModel) -> PlantModel:
         """The rig's true plant ``base`` with this draw's friction, inertia and payload.
@@ -174,38 +171,6 @@ class Draw:
         if self.payload_kg:
             p = p.with_payload(self.payload_kg)
         return p
-
-
-def scaled_friction(base: FrictionModel, scale: Mapping[str, float]) -> FrictionModel:
-    """``base`` with fields multiplied by ``scale`` (see :class:`Draw`).
-
-    Raises
-    ------
-    ModelError
-        If the model has no such field (e.g. ``fc_neg`` of a model without sides).
-    ValueError
-        If the scaled set is not a valid parameter set (e.g. fs < fc), from the model's own
-        validation, naming the field.
-    """
-    fm = base
-    rest = {k: v for k, v in scale.items() if k != "sigma0"}
-    if "sigma0" in scale:
-        fm = fm.with_stiffness(scale["sigma0"] * fm.stiffness())
-    if not rest:
-        return fm
-    params = fm.params
-    names = {f.name for f in dataclasses.fields(params)}
-    changes: dict[str, float] = {}
-    for k, s in rest.items():
-        if k not in names:
-            raise ModelError(f"friction model {fm.kind!r} has no field {k!r} to scale "
-                             f"(fields: {', '.join(sorted(names))})")
-        v = getattr(params, k)
-        if v is None and k.endswith("_neg"):  # unset negative side: the positive twin's value
-            v = getattr(params, k[: -len("_neg")])
-        changes[k] = s * float(v)
-    kwargs = {"rtol": fm.rtol, "atol": fm.atol}
-    return type(fm)(dataclasses.replace(params, **changes), **kwargs)  # type: ignore[call-arg]
 
 
 def run_metrics(result: Any, *, t_start: float | None = None) -> dict[str, float]:

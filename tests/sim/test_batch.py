@@ -21,7 +21,7 @@ from smcdesign.errors import ModelError
 from smcdesign.friction import LuGre, LuGreParams
 from smcdesign.rig.testbed import Rig
 from smcdesign.sim import closedloop
-from smcdesign.sim.batch import METRICS, Draw, run_batch, run_metrics, scaled_friction
+from smcdesign.sim.batch import METRICS, Draw, run_batch, run_metrics
 
 DURATION = 0.05  # s: 250 samples, enough for the loop to track and to switch
 
@@ -121,13 +121,13 @@ def test_draw_validation():
 def test_scaled_friction_fields():
     sym = LuGre(LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04,
                             vs=0.02))
-    f = scaled_friction(sym, {"sigma0": 2.0, "fc": 0.5})
+    f = sym.scaled({"sigma0": 2.0, "fc": 0.5})
     assert f.params.sigma0 == 60.0 and f.params.fc == 0.015
     assert f.params.fc_neg is None  # an unset negative side follows its twin
-    g = scaled_friction(sym, {"fs_neg": 1.5})
+    g = sym.scaled({"fs_neg": 1.5})
     assert g.params.fs_neg == pytest.approx(0.06) and g.params.fs == 0.04
     with pytest.raises(ValueError, match="fs must be >= fc"):
-        scaled_friction(sym, {"fs": 0.5})
+        sym.scaled({"fs": 0.5})
 
 
 def test_plant_variants(config):
