@@ -1,7 +1,9 @@
 """Identification of LuGre friction and drive parameters from measured data.
 
-* :mod:`~smcdesign.identification.data` — load CSV / NPZ / MATLAB data with named columns,
-  unit scaling and validation (:class:`MeasuredData`, :func:`load_data`).
+* :mod:`~smcdesign.identification.data` — load CSV / NPZ / MATLAB data with named columns
+  (``name``, ``matrix[k]``, ``struct.field``), a units row, sniffed delimiter and decimal
+  separator, scaling by signal or column name, and validation (:class:`MeasuredData`,
+  :func:`load_data`).
 * :class:`StaticFrictionFit` — Stribeck map (Fc, Fs, vs, σ2, per side) by constrained
   (optionally Huber-robust) least squares with cvxpy, vs profiled.
 * :class:`DynamicFrictionFit` — σ0, σ1 by output-error multiple shooting with IPOPT.
@@ -10,13 +12,15 @@
 The estimators follow the scikit-learn contract of :mod:`~smcdesign.identification.base`
 (options in ``__init__``, ``fit(data)`` returns self and sets ``params_``, ``stderr_``,
 ``residuals_``, ``result_``; :class:`NotFittedError` before that); every result is a
-:class:`FitResult` with ``success``, ``message`` and ``covariance``.
+:class:`FitResult` with ``success``, ``message``, ``covariance``, ``correlation`` and
+``quality`` (:class:`FitQuality`: NRMSE fit %, RMSE, Ljung-Box whiteness); ``compare(data)``
+on an estimator gives the same metrics on a validation record.
 :mod:`~smcdesign.identification.uncertainty` holds the covariance, bootstrap and jackknife
 helpers.
 """
 
 from smcdesign.identification._common import IdentificationWarning
-from smcdesign.identification.base import FitResult, NotFittedError
+from smcdesign.identification.base import FitQuality, FitResult, NotFittedError
 from smcdesign.identification.data import MeasuredData, as_measured, load_data
 from smcdesign.identification.drive import DriveFit, DriveFitResult
 from smcdesign.identification.dynamic import (
@@ -44,5 +48,6 @@ __all__ = [
     "DriveFitResult",
     "IdentificationWarning",
     "FitResult",
+    "FitQuality",
     "NotFittedError",
 ]

@@ -11,7 +11,12 @@
 :class:`FitResult`
     ``success``, ``message`` and ``covariance`` shared by :class:`StaticFrictionResult`,
     :class:`DynamicFrictionResult` and :class:`DriveFitResult`; ``covariance`` is in the
-    order of :attr:`FitResult.param_names` (the keys of ``stderr``).
+    order of :attr:`FitResult.param_names` (the keys of ``stderr``). Derived from them, as
+    lmfit reports: :attr:`FitResult.correlation` and :attr:`FitResult.quality` (NRMSE fit
+    %, RMSE, Ljung-Box whiteness of the residuals), all in the fit JSON.
+
+:meth:`Estimator.compare` evaluates a fitted estimator on another record (validation) and
+returns the same :class:`~smcdesign.identification.uncertainty.FitQuality`.
 """
 
 from __future__ import annotations
@@ -30,6 +35,11 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.io import atomic_write_bytes
 from smcdesign._core.validate import real
 from smcdesign.identification.data import MeasuredData, as_measured
+from smcdesign.identification.uncertainty import (
+    FitQuality,
+    correlation_from_covariance,
+    fit_quality,
+)
 
 __all__ = [
     "NotFittedError",
@@ -39,6 +49,7 @@ __all__ = [
     "Integer",
     "Real",
     "Choice",
+    "FitQuality",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -196,6 +207,40 @@ class Estimator:
     def _fit(self, data: MeasuredData) -> FitResult:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    # -- validation ---------------------------------------------------------------------
+    def compare(self, data: MeasuredData | Mapping[str, ArrayLike], *,
+                lags: int | None = None) -> FitQuality:
+        """Goodness of the fitted model on ``data`` (e.g. a validation record).
+
+        ``data`` has the signals :meth:`fit` needs; the model's output is predicted from
+        them with the fitted parameters and compared with the measured one, processed as in
+        the fit. Returns the same metrics as :attr:`FitResult.quality`: NRMSE fit %, RMSE
+        and the Ljung-Box whiteness of the residuals (``lags`` default ``min(10, n // 5)``).
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        DataError
+            Missing or non-finite signals.
+        NotImplementedError
+            For an estimator that cannot predict its output on new data.
+        """
+        check_is_fitted(self)
+        if type(self)._observed_and_predicted is Estimator._observed_and_predicted:
+            self._observed_and_predicted(MeasuredData({"none": np.zeros(1)}))  # raises
+        md = as_measured(data, self._signals)
+        self._validate(md)
+        y, predicted = self._observed_and_predicted(md)
+        y = np.asarray(y, dtype=float)
+        return fit_quality(y, y - np.asarray(predicted, dtype=float), lags)
+
+    def _observed_and_predicted(self, data: MeasuredData) -> tuple[FloatArray, FloatArray]:
+        """Measured output and the fitted model's prediction of it on ``data`` (override)."""
+        raise NotImplementedError(
+            f"{type(self).__name__} cannot predict its output on new data (no compare())"
+        )
+
 
 # ---------------------------------------------------------------------------------------
 # result
@@ -220,6 +265,11 @@ class FitResult:
     success: bool = True
     message: str = ""
     covariance: FloatArray | None = None
+
+    #: Name of the field holding the measured output the ``residuals`` refer to
+    #: (``"force"``, ``"position"``); without it, ``predicted + residuals`` if the result
+    #: has ``predicted``, else no :attr:`quality`.
+    OUTPUT: ClassVar[str | None] = None
 
     if TYPE_CHECKING:  # fields of every subclass (declared there, in their order)
         params: Any
@@ -248,6 +298,33 @@ class FitResult:
     def param_names(self) -> tuple[str, ...]:
         """Names of the estimated parameters: the keys of ``stderr``, in order."""
         return tuple(self.stderr)
+
+    @property
+    def correlation(self) -> FloatArray | None:
+        """Correlation matrix of the estimate (order :attr:`param_names`), from
+        ``covariance``; NaN where a variance is infinite or 0; ``None`` without covariance.
+        |ρ| near 1 marks parameters the data cannot separate."""
+        if self.covariance is None:
+            return None
+        return correlation_from_covariance(self.covariance)
+
+    def observed(self) -> FloatArray | None:
+        """The measured output the residuals refer to (see :attr:`OUTPUT`), or ``None``."""
+        if self.OUTPUT is not None:
+            return np.asarray(getattr(self, self.OUTPUT), dtype=float)
+        predicted = getattr(self, "predicted", None)
+        if predicted is None:
+            return None
+        return np.asarray(predicted, dtype=float) + np.asarray(self.residuals, dtype=float)
+
+    @property
+    def quality(self) -> FitQuality | None:
+        """NRMSE fit %, RMSE and Ljung-Box whiteness of the residuals (in sample order,
+        lags ``min(10, n // 5)``); ``None`` when the measured output is unknown."""
+        y = self.observed()
+        if y is None:
+            return None
+        return fit_quality(y, np.asarray(self.residuals, dtype=float))
 
     def save_with_plot(
         self, path: str | Path, plot: str | Path | None = None,
@@ -285,13 +362,20 @@ class FitResult:
         return out, atomic_write_bytes(plot, image)
 
     def _status_dict(self) -> dict[str, Any]:
-        """The ``success``, ``message`` and ``covariance`` entries of the fit JSON.
+        """The ``success``, ``message``, ``covariance``, ``correlation`` and ``quality``
+        entries of the fit JSON.
 
-        ``covariance`` is a nested list in the order of the ``stderr`` keys (non-finite
-        entries ``None``) or ``None``.
+        ``covariance`` and ``correlation`` are nested lists in the order of the ``stderr``
+        keys (non-finite entries ``None``) or ``None``; ``quality`` is
+        :meth:`FitQuality.to_dict` (``fit_percent``, ``rmse``, ``n``, ``whiteness``) or
+        ``None``.
         """
-        cov = None
-        if self.covariance is not None:
-            cov = [[float(x) if np.isfinite(x) else None for x in row]
-                   for row in self.covariance]
-        return {"success": self.success, "message": self.message, "covariance": cov}
+        def nested(m: FloatArray | None) -> list[list[float | None]] | None:
+            if m is None:
+                return None
+            return [[float(x) if np.isfinite(x) else None for x in row] for row in m]
+
+        quality = self.quality
+        return {"success": self.success, "message": self.message,
+                "covariance": nested(self.covariance), "correlation": nested(self.correlation),
+                "quality": None if quality is None else quality.to_dict()}

@@ -2,9 +2,20 @@
 
 The user names the columns: a *role* (``"time"``, ``"velocity"``, ``"force"``, ``"input"``,
 ``"position"``, ...) is mapped to a column (CSV header entry, NPZ array name or MATLAB
-variable name). Values are multiplied by an optional per-role scale factor so that
-everything inside the toolbox is SI (e.g. ``scale={"velocity": 1e-6}`` for µm/s in the
-file).
+variable name). Values are multiplied by an optional scale factor, given per role or per
+column name (``scale={"velocity": 1e-6}`` or ``scale={"v_um_s": 1e-6}`` for µm/s in the
+file), so that everything inside the toolbox is SI.
+
+Column names (see :func:`load_data`):
+
+* ``name`` — a CSV header entry, NPZ array or MATLAB variable (a vector);
+* ``name[k]`` — column ``k`` (counted from 1, as MATLAB's ``name(:,k)``) of an N×k matrix
+  (MATLAB variable or 2-D NPZ array); or name the matrix's columns with
+  ``matrix_columns={"name": ["t", "x", "F"]}`` and use ``"t"``, ``"x"``, ``"F"``;
+* ``meas.pos`` — field ``pos`` of the MATLAB struct ``meas`` (nested: ``a.b.c``; with an
+  index: ``meas.data[2]``).
+
+An exact CSV header entry or NPZ array name always wins over this syntax.
 
 Every problem with the data raises :class:`smcdesign.errors.DataError` whose message names
 the file, the column and the row. Rows are counted from 1 at the first data row; for CSV
@@ -12,13 +23,16 @@ files the line number of the file is given as well (the header is line 1).
 
 Supported formats, chosen by suffix:
 
-* ``.csv`` / ``.txt``: UTF-8, comma-separated with one header row (``#`` comment lines
-  allowed before the header);
-* ``.npz``: NumPy archive of 1-D arrays (``numpy.savez``); each member's ``.npy`` header
-  is read and checked before its data is decompressed, object arrays are refused and
-  nothing is ever unpickled;
+* ``.csv`` / ``.txt``: UTF-8 text with one header row (``#`` comment lines allowed before
+  it); delimiter (comma, semicolon, tab, whitespace) and decimal separator (point, or
+  comma with another delimiter) are sniffed, and a row of units right below the header
+  (``s,um,N``) is read into :attr:`MeasuredData.units` (see
+  :mod:`smcdesign.identification._textdata`);
+* ``.npz``: NumPy archive of 1-D (or 2-D, by column) arrays (``numpy.savez``); each
+  member's ``.npy`` header is read and checked before its data is decompressed, object
+  arrays are refused and nothing is ever unpickled;
 * ``.mat``: MATLAB v4 / v5 / v7 file read by :func:`scipy.io.loadmat` (v7.3, i.e. HDF5,
-  is not supported); each variable (a vector) is a column.
+  is refused with a message); vectors, matrix columns and struct fields.
 
 Hostile or broken files are refused with a :class:`~smcdesign.errors.DataError` naming the
 file (and the column or row where that applies), never with another exception:
@@ -28,12 +42,13 @@ file (and the column or row where that applies), never with another exception:
 * sizes are bounded by ``max_bytes`` (default :data:`MAX_DATA_BYTES`, 1 GiB): the file
   itself; for NPZ every member's uncompressed size in the zip directory and the size its
   ``.npy`` header declares (shape × item size), both checked before decompressing; for
-  MAT the size each requested variable declares and the total decompressed size of all
-  the file's compressed variables (counted while inflating in 1 MiB pieces; only the
-  requested variables are kept);
+  MAT the size each requested numeric variable declares and the total decompressed size
+  of all the file's compressed variables (counted while inflating in 1 MiB pieces; only
+  the requested variables are kept);
 * a MATLAB v5/v7 file is walked as scipy will read it before scipy reads it, and a
-  requested variable whose array class or data-element type is invalid is refused
-  (such bytes crash scipy's compiled reader instead of raising);
+  requested variable (or field of a requested struct) whose array class or data-element
+  type is invalid is refused (such bytes crash scipy's compiled reader instead of
+  raising);
 * truncated, corrupted (zip CRC, zlib) or mislabelled files (a ``.npy`` named ``.npz``, a
   v7.3 ``.mat``) name the file and what is wrong.
 
@@ -44,17 +59,8 @@ part, any other complex column is refused naming the column and the first comple
 
 from __future__ import annotations
 
-import array
-import csv
 import io
-import lzma
-import math
-import struct
-import tokenize
-import zipfile
-import zlib
-from collections import Counter
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -66,11 +72,20 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.io import atomic_write_bytes, atomic_write_csv
 from smcdesign._core.validate import fmt
 from smcdesign.errors import DataError
-from smcdesign.identification._common import (
-    check_regular_file,
-    read_regular_file,
-    size_text,
+from smcdesign.identification._columns import (
+    SI_UNITS,
+    canonical_unit,
+    matrix_aliases,
+    matrix_column,
+    parse_spec,
+    resolve_scale,
+    scaled_unit,
+    struct_field,
 )
+from smcdesign.identification._common import check_regular_file, read_regular_file, warn
+from smcdesign.identification._matdata import read_mat
+from smcdesign.identification._npzdata import read_npz
+from smcdesign.identification._textdata import read_text_table
 
 __all__ = [
     "MeasuredData",
@@ -78,6 +93,7 @@ __all__ = [
     "as_measured",
     "SUPPORTED_SUFFIXES",
     "MAX_DATA_BYTES",
+    "SI_UNITS",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -139,6 +155,10 @@ class MeasuredData:
     first_line : int, optional
         For text files: the file line of the first data row, so that messages can give
         the line of a bad row as well.
+    units : mapping of str to str, optional
+        Role to the unit of its values as stored (from a CSV units row, converted when a
+        scale factor applies; see :func:`load_data`). Roles without a known unit are
+        absent; read them with :meth:`unit` or :meth:`unit_labels`.
 
     Notes
     -----
@@ -152,6 +172,7 @@ class MeasuredData:
     source: str = "<memory>"
     names: Mapping[str, str] = field(default_factory=dict)
     first_line: int | None = None
+    units: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.columns, Mapping) or not self.columns:
@@ -172,8 +193,13 @@ class MeasuredData:
         if len(set(lengths.values())) > 1:
             desc = ", ".join(f"{names[r]!r} has {n}" for r, n in lengths.items())
             raise DataError(f"{self.source}: columns have different lengths ({desc} rows)")
+        units = {str(k): str(u) for k, u in dict(self.units).items() if str(u)}
+        extra = sorted(set(units) - set(cols))
+        if extra:
+            raise DataError(f"{self.source}: units given for unknown signal(s) {extra}")
         object.__setattr__(self, "columns", MappingProxyType(cols))
         object.__setattr__(self, "names", MappingProxyType(names))
+        object.__setattr__(self, "units", MappingProxyType(units))
 
     # access -------------------------------------------------------------------------
     def __getitem__(self, role: str) -> FloatArray:
@@ -195,6 +221,21 @@ class MeasuredData:
         """The role names, in order."""
         return tuple(self.columns)
 
+    def unit(self, role: str, default: str | None = None) -> str | None:
+        """The unit of ``role``'s values (from the file), else ``default``."""
+        return self.units.get(role, default)
+
+    def unit_labels(self, defaults: Mapping[str, str]) -> dict[str, str]:
+        """``defaults`` (role → unit label) with the units the data know put in.
+
+        The accessor for fit results: ``units=data.unit_labels({"velocity": "rad/s",
+        "force": "N·m"})`` labels the JSON and the plot axes with the file's units when
+        it has a units row, and with the SI defaults otherwise.
+        """
+        out = {str(k): str(v) for k, v in defaults.items()}
+        out.update(self.units)
+        return out
+
     def row(self, i: int) -> str:
         """Human-readable position of 0-based sample ``i`` (``"row 5 (line 6)"``)."""
         if self.first_line is not None:
@@ -212,6 +253,7 @@ class MeasuredData:
             {k: v[idx] for k, v in self.columns.items()},
             source=self.source,
             names=dict(self.names),
+            units=dict(self.units),
         )
 
     # validation ---------------------------------------------------------------------
@@ -279,427 +321,6 @@ class MeasuredData:
         return atomic_write_bytes(path, buf.getvalue())
 
 
-# ---------------------------------------------------------------------------------------
-# loading
-# ---------------------------------------------------------------------------------------
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0].strip() if text else type(exc).__name__
-
-
-# CSV ----------------------------------------------------------------------------------
-def _parse_csv_line(path: Path, line: str, lineno: int) -> list[str]:
-    try:
-        return next(csv.reader([line]), [])
-    except csv.Error as exc:  # e.g. a field longer than csv.field_size_limit()
-        raise DataError(f"{path}: line {lineno} cannot be read as CSV ({exc})") from None
-
-
-def _read_csv(path: Path, blob: bytes) -> tuple[dict[str, FloatArray], int]:
-    """Columns of a CSV file and the file line number of the first data row."""
-    try:
-        text = blob.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        bad_line = blob[: exc.start].count(b"\n") + 1
-        raise DataError(
-            f"{path}: line {bad_line} is not UTF-8 text ({exc.reason}); a data file must be a "
-            "UTF-8 CSV file"
-        ) from None
-    lines = text.splitlines()
-    while lines and not lines[-1].strip():
-        lines.pop()
-    start = 0
-    while start < len(lines) and (not lines[start].strip() or lines[start].startswith("#")):
-        start += 1
-    if start >= len(lines):
-        raise DataError(f"{path}: empty file (expected a header row)")
-    hline = start + 1
-    header = [h.strip() for h in _parse_csv_line(path, lines[start], hline)]
-    if any(not h for h in header):
-        raise DataError(f"{path}: line {hline} (header) has an empty column name")
-    dup = sorted(h for h, n in Counter(header).items() if n > 1)  # linear in the columns
-    if dup:
-        shown = ", ".join(repr(d) for d in dup[:10]) + (" ..." if len(dup) > 10 else "")
-        raise DataError(f"{path}: line {hline} (header) repeats column name(s) {shown}")
-    first = hline + 1
-    ncols = len(header)
-    values = array.array("d")
-    nrows = 0
-    for k, line in enumerate(lines[start + 1 :]):
-        lineno = first + k
-        rec = _parse_csv_line(path, line, lineno) if line.strip() else []
-        if not rec:
-            raise DataError(f"{path}: line {lineno} (row {k + 1}) is blank inside the data")
-        if len(rec) != ncols:
-            raise DataError(
-                f"{path}: line {lineno} (row {k + 1}) has {len(rec)} fields but the header "
-                f"has {ncols}: column lengths differ"
-            )
-        for name, cell in zip(header, rec, strict=True):
-            s = cell.strip()
-            try:
-                values.append(float(s))
-            except ValueError:
-                what = "an empty cell" if not s else f"{s[:40]!r}, not a number"
-                raise DataError(
-                    f"{path}: column {name!r}: row {k + 1} (line {lineno}) is {what}"
-                ) from None
-        nrows += 1
-    if not nrows:
-        raise DataError(f"{path}: no data rows after the header")
-    arr = np.frombuffer(values, dtype=float).reshape(nrows, ncols)
-    return {h: arr[:, j] for j, h in enumerate(header)}, first
-
-
-# NPZ ----------------------------------------------------------------------------------
-_NPY_MAGIC = b"\x93NUMPY"
-
-#: What the zip / zlib / lzma / bz2 decoders and numpy's header parser raise on bad input.
-_ZIP_ERRORS: tuple[type[BaseException], ...] = (
-    zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, lzma.LZMAError, EOFError, OSError,
-    ValueError, TypeError, KeyError, struct.error, OverflowError, NotImplementedError,
-    SyntaxError, tokenize.TokenError,  # numpy parses the .npy header as a Python literal
-    RecursionError, MemoryError,
-    RuntimeError,  # an encrypted member ("password required")
-)
-
-
-def _npy_header(path: Path, key: str, fp: Any) -> tuple[tuple[int, ...], bool, np.dtype[Any]]:
-    fmt_ = np.lib.format
-    try:
-        version = fmt_.read_magic(fp)
-    except ValueError:
-        raise DataError(f"{path}: member {key!r} is not a NumPy .npy array") from None
-    if version == (1, 0):
-        shape, fortran, dtype = fmt_.read_array_header_1_0(fp)
-    elif version == (2, 0):
-        shape, fortran, dtype = fmt_.read_array_header_2_0(fp)
-    else:
-        raise DataError(
-            f"{path}: array {key!r} has .npy format version {version[0]}.{version[1]}, which "
-            "is not read (save plain numeric arrays with numpy.savez)"
-        )
-    return tuple(shape), bool(fortran), dtype
-
-
-def _read_npy_member(path: Path, zf: zipfile.ZipFile, key: str, info: zipfile.ZipInfo,
-                     left: int, limit: int) -> np.ndarray:
-    """One member, its header checked (dtype, declared size) before the data is read.
-
-    ``left`` is what remains of ``limit`` after the arrays already read from the archive.
-    """
-    try:
-        with zf.open(info) as fp:
-            shape, fortran, dtype = _npy_header(path, key, fp)
-            if dtype.hasobject:
-                raise DataError(
-                    f"{path}: array {key!r} holds Python objects, which cannot be read "
-                    "without unpickling (refused); save plain numeric arrays"
-                )
-            if dtype.kind not in "biufc":
-                raise DataError(
-                    f"{path}: column {key!r} is not numeric (dtype {dtype}); only plain "
-                    "real vectors are read"
-                )
-            if any(n < 0 for n in shape):
-                raise DataError(f"{path}: array {key!r} has an invalid shape {shape}")
-            nbytes = math.prod(shape) * dtype.itemsize
-            if nbytes > left:
-                also = "" if left == limit else " for the arrays read together"
-                raise DataError(
-                    f"{path}: array {key!r} declares shape {shape} of {dtype}, "
-                    f"{size_text(nbytes)}, more than the limit of {size_text(limit)}{also}"
-                )
-            header_len = fp.tell()
-            if header_len + nbytes != info.file_size:
-                raise DataError(
-                    f"{path}: array {key!r} is corrupted: its header declares "
-                    f"{size_text(header_len + nbytes)} but the archive holds "
-                    f"{size_text(info.file_size)}"
-                )
-            data = fp.read(nbytes)  # also checks the CRC (the whole member is read)
-            if len(data) != nbytes:
-                raise DataError(f"{path}: array {key!r} is truncated")
-    except DataError:
-        raise
-    except _ZIP_ERRORS as exc:
-        raise DataError(f"{path}: array {key!r} is corrupted ({_first_line(exc)})") from None
-    arr = np.frombuffer(data, dtype=dtype)
-    return arr.reshape(shape[::-1]).T if fortran else arr.reshape(shape)
-
-
-def _read_npz(path: Path, blob: bytes, wanted: list[str],
-              limit: int) -> tuple[list[str], dict[str, Any]]:
-    """Names of the arrays in an NPZ archive and the ``wanted`` ones that exist."""
-    if blob.startswith(_NPY_MAGIC):
-        raise DataError(
-            f"{path}: is a single NumPy .npy array, not an NPZ archive; save the columns "
-            "with numpy.savez(file, name=array, ...)"
-        )
-    try:
-        zf = zipfile.ZipFile(io.BytesIO(blob))
-    except _ZIP_ERRORS as exc:
-        what = "empty file" if not blob else "truncated, corrupted or not a zip file"
-        raise DataError(
-            f"{path}: not a readable NPZ archive ({what}: {_first_line(exc)})"
-        ) from None
-    with zf:
-        members: dict[str, zipfile.ZipInfo] = {}
-        for info in zf.infolist():
-            if info.is_dir():
-                continue
-            name = info.filename
-            key = name[:-4] if name.endswith(".npy") else name
-            if key in members:
-                raise DataError(f"{path}: the archive holds array {key!r} twice")
-            if info.file_size > limit:
-                raise DataError(
-                    f"{path}: array {key!r} is {size_text(info.file_size)} uncompressed, "
-                    f"more than the limit of {size_text(limit)}"
-                )
-            members[key] = info
-        out: dict[str, Any] = {}
-        left = limit
-        for key in wanted:
-            if key in members and key not in out:
-                out[key] = _read_npy_member(path, zf, key, members[key], left, limit)
-                left -= out[key].nbytes
-    return list(members), out
-
-
-# MAT ----------------------------------------------------------------------------------
-#: Item size of the MATLAB classes that are read (``scipy.io.whosmat`` names).
-_MAT_ITEMSIZE = {
-    "double": 8, "single": 4, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2, "int32": 4,
-    "uint32": 4, "int64": 8, "uint64": 8, "logical": 1,
-}
-
-_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
-
-
-def _mat_errors() -> tuple[type[BaseException], ...]:
-    """What scipy's MATLAB reader raises on a truncated, corrupted or garbage file."""
-    from scipy.io.matlab import MatReadError
-
-    return (
-        MatReadError, OSError, EOFError, ValueError, TypeError, KeyError, IndexError,
-        AttributeError, NotImplementedError, zlib.error, struct.error, OverflowError,
-        MemoryError, RecursionError, BufferError,
-        NameError,  # UnboundLocalError of scipy's reader on an unknown array class
-    )
-
-
-#: MAT v5 data types (miINT8 ... miUTF32) scipy reads as numbers; others (0, 8, 10, 11,
-#: miMATRIX, miCOMPRESSED, > 18) in the place of a variable's data crash scipy's reader.
-_MI_NUMERIC = frozenset({1, 2, 3, 4, 5, 6, 7, 9, 12, 13, 16, 17, 18})
-_MX_NUMERIC = range(6, 16)  # mxDOUBLE_CLASS ... mxUINT64_CLASS
-
-
-class _Short(Exception):
-    """A MAT v5 element runs past the end of the bytes at hand."""
-
-
-def _mat_element(buf: bytes, order: str, pos: int) -> tuple[int, int, int, int]:
-    """``(mdtype, data_start, data_end, next_pos)`` of the data element at ``pos``."""
-    if pos + 8 > len(buf):
-        raise _Short
-    first, second = struct.unpack_from(order + "II", buf, pos)
-    if first >> 16:  # small data element: type and size in one word, data in the next
-        return first & 0xFFFF, pos + 4, pos + 4 + (first >> 16), pos + 8
-    start, stop = pos + 8, pos + 8 + second
-    if stop > len(buf):
-        raise _Short
-    return first, start, stop, stop + (-second % 8)
-
-
-def _mat_header(buf: bytes, start: int, order: str) -> tuple[str, int, bool, int]:
-    """``(name, class, complex, position of the data)`` of the miMATRIX body at ``start``.
-
-    Reads as scipy's ``VarReader5.read_header`` does: 16 bytes of array flags, dimensions
-    (not for opaque objects), name.
-    """
-    if start + 16 > len(buf):
-        raise _Short
-    (flags,) = struct.unpack_from(order + "I", buf, start + 8)
-    mclass, is_complex, pos = flags & 0xFF, bool(flags >> 11 & 1), start + 16
-    if mclass != 17:  # mxOPAQUE_CLASS has no dimensions
-        pos = _mat_element(buf, order, pos)[3]
-    _md, a, b, pos = _mat_element(buf, order, pos)
-    name = buf[a:b].decode("latin1") or "__function_workspace__"
-    return name, mclass, is_complex, pos
-
-
-def _mat_data_ok(buf: bytes, order: str, pos: int, is_complex: bool) -> bool:
-    """Whether the real (and imaginary) data elements of a numeric variable are numeric."""
-    try:
-        for _part in range(2 if is_complex else 1):
-            mdtype, _a, _b, pos = _mat_element(buf, order, pos)
-            if mdtype not in _MI_NUMERIC:
-                return False
-    except _Short:
-        return True  # scipy's reader runs out of bytes and raises: no crash
-    return True
-
-
-def _inflate_variable(path: Path, index: int, data: bytes, order: str, wanted: set[str],
-                      total: int, limit: int) -> tuple[bytes, int]:
-    """The decompressed bytes of one miCOMPRESSED element (only the header of an unwanted
-    variable is kept) and the running total of decompressed bytes, which is bounded by
-    ``limit``: inflated in 1 MiB pieces, so a zip bomb is stopped at the limit."""
-    dec = zlib.decompressobj()
-    pieces: list[bytes] = []
-    keep, decided = True, False
-    buf: bytes | memoryview = memoryview(data)
-    try:
-        while buf and not dec.eof:
-            piece = dec.decompress(buf, 1 << 20)
-            total += len(piece)
-            if total > limit:
-                raise DataError(
-                    f"{path}: the compressed variables inflate to more than the limit of "
-                    f"{size_text(limit)}"
-                )
-            if keep:
-                pieces.append(piece)
-            if not decided:
-                head = b"".join(pieces)
-                try:
-                    name = _mat_header(head, 8, order)[0]
-                except _Short:
-                    pass
-                else:
-                    decided, keep, pieces = True, name in wanted, [head]
-            tail = dec.unconsumed_tail
-            if not piece and len(tail) == len(buf):
-                break
-            buf = tail
-    except zlib.error as exc:
-        raise DataError(
-            f"{path}: variable {index} of the MATLAB file is corrupted (its compressed data: "
-            f"{_first_line(exc)})"
-        ) from None
-    return b"".join(pieces), total
-
-
-def _scan_mat_v5(path: Path, blob: bytes, wanted: set[str],
-                 limit: int) -> list[tuple[str, int, bool]] | None:
-    """Walk a MAT v5/v7 file as scipy's reader will, before scipy reads it.
-
-    Returns ``(name, class, data_ok)`` per variable up to the first one scipy cannot read
-    either (``None`` if the file is not v5): ``data_ok`` is false for a wanted numeric
-    variable whose data element has a type that would crash scipy's compiled reader.
-    Refuses (:class:`DataError`) compressed data that is corrupt or that inflates beyond
-    ``limit`` in total.
-    """
-    if len(blob) < 128 or 0 in blob[:4]:
-        return None
-    version = blob[125] if blob[126:127] == b"I" else blob[124]
-    if version != 1:
-        return None
-    order = "<" if blob[126:128] == b"IM" else ">"
-    out: list[tuple[str, int, bool]] = []
-    total, pos = 0, 128
-    while pos + 8 <= len(blob):
-        mdtype, nbytes = struct.unpack_from(order + "II", blob, pos)
-        if mdtype == 14:  # miMATRIX, read from the file stream
-            buf, start = blob, pos + 8
-        elif mdtype == 15:  # miCOMPRESSED, read from its own decompressed stream
-            buf, total = _inflate_variable(path, len(out) + 1, blob[pos + 8 : pos + 8 + nbytes],
-                                           order, wanted, total, limit)
-            start = 8
-            if len(buf) < 8 or struct.unpack_from(order + "I", buf, 0)[0] != 14:
-                break
-        else:
-            break  # scipy raises "Expecting miMATRIX type here"
-        try:
-            name, mclass, is_complex, data_pos = _mat_header(buf, start, order)
-        except _Short:
-            break
-        ok = not (name in wanted and mclass in _MX_NUMERIC) or \
-            _mat_data_ok(buf, order, data_pos, is_complex)
-        out.append((name, mclass, ok))
-        pos += 8 + nbytes
-    return out
-
-
-def _read_mat(path: Path, blob: bytes, wanted: list[str],
-              limit: int) -> tuple[list[str], dict[str, Any]]:
-    """Names of the variables in a MATLAB file and the ``wanted`` ones that exist."""
-    from scipy.io import loadmat, whosmat
-
-    if not blob:
-        raise DataError(f"{path}: empty file (0 bytes), not a MATLAB .mat file")
-    if _HDF5_MAGIC in (blob[:8], blob[512:520]):
-        raise DataError(
-            f"{path}: is a MATLAB v7.3 (HDF5) file, which is not supported; save it with "
-            "save(..., '-v7')"
-        )
-    errors = _mat_errors()
-    scan = _scan_mat_v5(path, blob, set(wanted), limit)
-    try:
-        listing = whosmat(io.BytesIO(blob))
-    except errors as exc:
-        raise DataError(
-            f"{path}: not a readable MATLAB .mat file ({_first_line(exc)})"
-        ) from None
-    if scan is not None and [n for n, _c, _ok in scan] != [str(v[0]) for v in listing]:
-        raise DataError(
-            f"{path}: not a readable MATLAB .mat file (its variables cannot be located "
-            "consistently; the file is corrupted)"
-        )
-    declared: dict[str, tuple[tuple[int, ...], str]] = {}
-    count: Counter[str] = Counter()
-    for name, shape, cls in listing:
-        count[str(name)] += 1
-        if not str(name).startswith("__"):
-            declared[str(name)] = (tuple(int(n) for n in shape), str(cls))
-    v5_class = {n: (c, ok) for n, c, ok in scan or []}
-    load: list[str] = []
-    left = limit
-    for name in wanted:
-        if name not in declared or name in load:
-            continue
-        if count[name] > 1:
-            raise DataError(f"{path}: the MATLAB file holds variable {name!r} twice")
-        shape, cls = declared[name]
-        if cls not in _MAT_ITEMSIZE:
-            raise DataError(
-                f"{path}: column {name!r} is a MATLAB {cls} (shape {shape}), not a numeric "
-                "vector; only plain real vectors are read"
-            )
-        if name in v5_class:
-            mclass, data_ok = v5_class[name]
-            if mclass not in _MX_NUMERIC:  # e.g. a logical flag on no known class
-                raise DataError(
-                    f"{path}: column {name!r} is corrupted (invalid MATLAB array class "
-                    f"{mclass})"
-                )
-            if not data_ok:
-                raise DataError(
-                    f"{path}: column {name!r} is corrupted (its data element has an invalid "
-                    "MATLAB data type)"
-                )
-        nbytes = math.prod(shape) * _MAT_ITEMSIZE[cls]
-        if nbytes > left:
-            also = "" if left == limit else " for the columns read together"
-            raise DataError(
-                f"{path}: column {name!r} declares shape {shape} of {cls}, "
-                f"{size_text(nbytes)}, more than the limit of {size_text(limit)}{also}"
-            )
-        left -= nbytes
-        load.append(name)
-    raw: dict[str, Any] = {}
-    if load:
-        try:
-            raw = loadmat(io.BytesIO(blob), variable_names=load)
-        except errors as exc:
-            raise DataError(
-                f"{path}: not a readable MATLAB .mat file ({_first_line(exc)})"
-            ) from None
-    return list(declared), {k: v for k, v in raw.items() if k in load}
-
-
-# any format ---------------------------------------------------------------------------
 def _vector(path: Path, name: str, value: Any) -> FloatArray:
     """A column as float64: complex only if its imaginary part is exactly 0; ints exact."""
     where = f"{path}: column {name!r}"
@@ -712,16 +333,23 @@ def _vector(path: Path, name: str, value: Any) -> FloatArray:
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.ravel()
     if arr.ndim != 1:
-        raise DataError(f"{where} must be a vector, got shape {arr.shape}")
+        shape = "×".join(map(str, arr.shape))
+        hint = (f"; name one column as {name}[1] … {name}[{arr.shape[1]}] (from 1)"
+                if arr.ndim == 2 else "")
+        raise DataError(f"{where} must be a vector, got a {shape} array{hint}")
     return arr.astype(np.float64)
 
 
+# ---------------------------------------------------------------------------------------
+# loading
+# ---------------------------------------------------------------------------------------
 def load_data(
     path: str | Path,
     columns: Mapping[str, str],
     *,
     scale: Mapping[str, float] | None = None,
     max_bytes: int | None = None,
+    matrix_columns: Mapping[str, Sequence[str]] | None = None,
 ) -> MeasuredData:
     """Load named columns of a CSV / NPZ / MATLAB file into :class:`MeasuredData`.
 
@@ -731,18 +359,30 @@ def load_data(
         Data file; the format follows the suffix (see :data:`SUPPORTED_SUFFIXES`). It must
         be a regular file (or a symlink to one).
     columns : mapping of str to str
-        Role to column name in the file, e.g. ``{"velocity": "v", "force": "torque"}``.
+        Role to column name in the file, e.g. ``{"velocity": "v", "force": "torque"}``;
+        also ``"data[2]"`` (column 2, from 1, of matrix ``data``) and ``"meas.pos"``
+        (field of MATLAB struct ``meas``), see the module docstring.
     scale : mapping of str to float, optional
-        Role to multiplicative factor to SI, e.g. ``{"velocity": 1e-6}`` for µm/s.
+        Multiplicative factor to SI per role or per column name (as given in
+        ``columns``), e.g. ``{"velocity": 1e-6}`` or ``{"v_um_s": 1e-6}`` for µm/s. A key
+        that is a role and also another role's column is refused as ambiguous.
     max_bytes : int, optional
         Size limit (default :data:`MAX_DATA_BYTES`, 1 GiB) on the file, on each NPZ member
         and the total of the arrays read from it, and on the decompressed content of a
         MATLAB file; checked before anything of that size is read or decompressed.
+    matrix_columns : mapping of str to list of str, optional
+        Names for the columns of matrix variables: ``{"data": ["t", "x", "F"]}`` makes
+        ``"t"`` mean ``"data[1]"`` (empty names skip a column).
 
     Returns
     -------
     MeasuredData
-        The selected columns (scaled), checked for equal lengths and finiteness.
+        The selected columns (scaled), checked for equal lengths and finiteness, with the
+        units of a CSV units row in :attr:`MeasuredData.units`: the file's unit, or with a
+        scale factor the SI unit when the factor is that unit's conversion to SI (``ms``
+        and 1e-3 → ``s``; see :data:`SI_UNITS`), else ``"<unit> × <factor>"``. A column in
+        a known non-SI unit without a scale factor gets an
+        :class:`~smcdesign.identification.IdentificationWarning` naming the factor.
         Integer and boolean columns are converted to float64 (exactly up to 2**53 in
         magnitude); a complex column is read as its real part only if every imaginary
         part is exactly 0.
@@ -752,9 +392,11 @@ def load_data(
     DataError
         Unknown format; a special file (FIFO, device, socket, directory), refused before
         it is opened; a file or member over ``max_bytes``; an unreadable, truncated,
-        corrupted or mislabelled file; missing column (listing the available ones);
+        corrupted or mislabelled file; an ambiguous delimiter or decimal separator;
+        missing column (listing the available ones), struct field or matrix column;
         non-numeric or complex column or cell; ragged rows / vectors of different
-        lengths; NaN or inf (with row). The message names the file.
+        lengths; NaN or inf (with row); an unknown or ambiguous scale key. The message
+        names the file.
     FileNotFoundError
         If ``path`` does not exist (``filename`` is the path, ``strerror``
         ``no such data file``).
@@ -767,16 +409,8 @@ def load_data(
         raise ValueError(f"max_bytes must be a positive integer, got {max_bytes!r}")
     if not columns:
         raise DataError(f"{p}: no columns requested")
-    scale = dict(scale or {})
-    unknown = sorted(set(scale) - set(columns))
-    if unknown:
-        raise DataError(
-            f"{p}: scale given for unknown signal(s) {', '.join(unknown)}; signals are "
-            f"{', '.join(columns)}"
-        )
-    for role, factor in scale.items():
-        if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor != 0):
-            raise DataError(f"{p}: scale for {role!r} must be a finite non-zero number")
+    factors = resolve_scale(p, scale, columns)
+    aliases = matrix_aliases(p, matrix_columns)
     suffix = p.suffix.lower()
     if suffix not in SUPPORTED_SUFFIXES:
         check_regular_file(p, "data", max_bytes)  # a missing or special file first
@@ -785,28 +419,60 @@ def load_data(
             f"{', '.join(SUPPORTED_SUFFIXES)}"
         )
     blob = read_regular_file(p, "data", max_bytes)
-    wanted = list(dict.fromkeys(columns.values()))
+    targets = {r: aliases.get(c, c) for r, c in columns.items()}
+    specs = {t: parse_spec(p, t) for t in dict.fromkeys(targets.values())}
     first_line: int | None = None
+    file_units: dict[str, str] = {}
     raw: dict[str, Any]
     if suffix in (".csv", ".txt"):
-        raw, first_line = _read_csv(p, blob)
+        table = read_text_table(p, blob)
+        raw, first_line, file_units = table.columns, table.first_line, table.units
         available = list(raw)
-    elif suffix == ".npz":
-        available, raw = _read_npz(p, blob, wanted, max_bytes)
     else:
-        available, raw = _read_mat(p, blob, wanted, max_bytes)
+        wanted = list(dict.fromkeys(
+            n for t, s in specs.items() for n in (t, ".".join(s.path), s.path[0])))
+        if suffix == ".npz":
+            available, raw = read_npz(p, blob, wanted, max_bytes)
+        else:
+            structs = frozenset(s.path[0] for s in specs.values() if len(s.path) > 1)
+            available, raw = read_mat(p, blob, wanted, max_bytes, structs)
     del blob
-    missing = [(r, c) for r, c in columns.items() if c not in raw]
+    values: dict[str, Any] = {}
+    missing: list[str] = []
+    for target, spec in specs.items():
+        if target in raw:  # an exact name wins over the NAME[k] / STRUCT.FIELD syntax
+            values[target] = raw[target]
+            continue
+        flat = ".".join(spec.path)
+        if flat in raw:
+            value = raw[flat]
+        elif suffix == ".mat" and spec.path[0] in raw:
+            value = struct_field(p, spec, raw[spec.path[0]])
+        else:
+            missing.append(target)
+            continue
+        values[target] = value if spec.index is None else matrix_column(p, spec, value)
     if missing:
-        what = ", ".join(f"{c!r} ({r})" for r, c in missing)
+        what = ", ".join(f"{c!r} ({r})" for r, c in columns.items() if targets[r] in missing)
         avail = ", ".join(repr(k) for k in available) or "none"
         raise DataError(f"{p}: missing column(s) {what}; available columns: {avail}")
     with np.errstate(invalid="ignore", over="ignore"):  # NaN / overflow: check_finite says
-        selected = {r: _vector(p, c, raw[c]) * float(scale.get(r, 1.0))
-                    for r, c in columns.items()}
+        selected = {r: _vector(p, columns[r], values[targets[r]]) * factors.get(r, 1.0)
+                    for r in columns}
     if any(v.size == 0 for v in selected.values()):
         raise DataError(f"{p}: no data rows")
-    data = MeasuredData(selected, source=str(p), names=dict(columns), first_line=first_line)
+    units: dict[str, str] = {}
+    for role, col in columns.items():
+        unit = file_units.get(targets[role])
+        if unit is None:
+            continue
+        units[role] = scaled_unit(unit, factors.get(role, 1.0))
+        known = SI_UNITS.get(canonical_unit(unit))
+        if role not in factors and known is not None and known[1] != 1.0:
+            warn(f"{p}: column {col!r} is in {unit} (units row) and is used as it is; "
+                 f"the fit assumes SI ({known[0]}): scale it with {col}={known[1]:.6g}")
+    data = MeasuredData(selected, source=str(p), names=dict(columns), first_line=first_line,
+                        units=units)
     data.check_finite()
     return data
 

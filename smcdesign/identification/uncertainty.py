@@ -8,7 +8,9 @@
 * :func:`pairs_bootstrap` — (stratified) pairs bootstrap with discarded resamples and a
   robust spread (scaled MAD), with a covariance consistent with it (static fit);
 * :func:`block_jackknife` — delete-one-block jackknife covariance of linear least squares,
-  :func:`newey_west` — HAC covariance of linear least squares (drive fit).
+  :func:`newey_west` — HAC covariance of linear least squares (drive fit);
+* :func:`correlation_from_covariance`, and the residual diagnostics of every fit:
+  :func:`fit_quality` (NRMSE fit %, RMSE) and :func:`ljung_box` (whiteness).
 
 Covariances are ndarrays in the order of the parameter names the caller passes; the
 estimators store them on their results (``FitResult.covariance``, order
@@ -33,6 +35,11 @@ __all__ = [
     "pairs_bootstrap",
     "block_jackknife",
     "newey_west",
+    "correlation_from_covariance",
+    "default_lags",
+    "ljung_box",
+    "FitQuality",
+    "fit_quality",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -223,3 +230,106 @@ def newey_west(X: FloatArray, r: FloatArray, lag: int) -> FloatArray:
     inv = np.linalg.inv(X.T @ X)
     return inv @ S @ inv * (n / max(n - p, 1))
 
+
+
+# ---------------------------------------------------------------------------------------
+# correlation and residual diagnostics
+# ---------------------------------------------------------------------------------------
+def correlation_from_covariance(cov: FloatArray) -> FloatArray:
+    """Correlation matrix ``C_ij / sqrt(C_ii C_jj)``; NaN where a variance is 0 or not finite.
+
+    The diagonal is 1 where the variance is finite and positive.
+    """
+    c = np.asarray(cov, dtype=float)
+    d = np.diag(c).copy()
+    ok = np.isfinite(d) & (d > 0)
+    s = np.where(ok, np.sqrt(np.where(ok, d, 1.0)), np.nan)
+    with np.errstate(invalid="ignore"):
+        r = c / np.outer(s, s)
+    r[~np.isfinite(r)] = np.nan
+    r = np.clip(r, -1.0, 1.0)
+    r[np.diag_indices_from(r)] = np.where(ok, 1.0, np.nan)
+    return r
+
+
+def default_lags(n: int) -> int:
+    """Ljung-Box lags ``min(10, n // 5)`` (Hyndman & Athanasopoulos: 10 for non-seasonal
+    data, at most a fifth of the record); 0 for fewer than 5 samples (no test)."""
+    return int(min(10, n // 5))
+
+
+def ljung_box(residuals: FloatArray, lags: int) -> tuple[float, float]:
+    """Ljung-Box statistic ``Q = n(n+2) Σₖ ρₖ²/(n−k)`` (k = 1 … ``lags``) and its p-value.
+
+    ``ρₖ`` is the sample autocorrelation of the mean-removed residuals in sample order; the
+    p-value is the χ² survival function with ``lags`` degrees of freedom (no correction for
+    fitted parameters). A small p-value (e.g. < 0.05) says the residuals are not white: the
+    model leaves structure in them, so the standard errors that assume independent errors
+    are too small. ``(nan, nan)`` for constant residuals or ``lags`` < 1.
+    """
+    from scipy.stats import chi2
+
+    r = np.asarray(residuals, dtype=float)
+    n = r.size
+    if lags < 1 or n <= lags:
+        return math.nan, math.nan
+    e = r - r.mean()
+    denom = float(e @ e)
+    if not denom > 0:
+        return math.nan, math.nan
+    k = np.arange(1, lags + 1)
+    rho = np.array([float(e[j:] @ e[:-j]) for j in k]) / denom
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - k)))
+    return q, float(chi2.sf(q, lags))
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    """Goodness of fit of a model output ``ŷ`` against measured ``y`` (lmfit-like report).
+
+    Attributes
+    ----------
+    n : int
+        Samples.
+    rmse : float
+        ``sqrt(mean r²)`` with ``r = y − ŷ``, in the unit of ``y``.
+    fit_percent : float
+        NRMSE fit ``100 (1 − ‖r‖/‖y − ȳ‖)`` [%] (100 for a perfect fit, 0 for the mean,
+        negative when worse than the mean; NaN for constant ``y``).
+    lags : int
+        Lags of the whiteness test (:func:`default_lags` unless given).
+    ljung_box : float
+        Ljung-Box statistic of the residuals (:func:`ljung_box`).
+    whiteness_p : float
+        Its p-value: the probability of so much autocorrelation in white residuals.
+    """
+
+    n: int
+    rmse: float
+    fit_percent: float
+    lags: int
+    ljung_box: float
+    whiteness_p: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: ``fit_percent``, ``rmse``, ``n`` and ``whiteness`` (test, lags, Q, p)."""
+        return {
+            "fit_percent": self.fit_percent, "rmse": self.rmse, "n": self.n,
+            "whiteness": {"test": "Ljung-Box", "lags": self.lags,
+                          "statistic": self.ljung_box, "p_value": self.whiteness_p},
+        }
+
+
+def fit_quality(y: FloatArray, residuals: FloatArray, lags: int | None = None) -> FitQuality:
+    """:class:`FitQuality` of residuals ``r = y − ŷ`` (both 1-D, same length)."""
+    yy = np.asarray(y, dtype=float).reshape(-1)
+    r = np.asarray(residuals, dtype=float).reshape(-1)
+    if yy.shape != r.shape:
+        raise ValueError(f"y and residuals differ in length ({yy.size} and {r.size})")
+    n = int(r.size)
+    h = default_lags(n) if lags is None else int(lags)
+    spread = float(np.linalg.norm(yy - yy.mean())) if n else 0.0
+    fit = 100.0 * (1.0 - float(np.linalg.norm(r)) / spread) if spread > 0 else math.nan
+    q, p = ljung_box(r, h)
+    rmse = math.sqrt(float(r @ r) / n) if n else math.nan
+    return FitQuality(n=n, rmse=rmse, fit_percent=fit, lags=h, ljung_box=q, whiteness_p=p)

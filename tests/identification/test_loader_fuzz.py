@@ -49,6 +49,23 @@ MAT_PLAIN = _mat_example(False)
 MAT_COMPRESSED = _mat_example(True)
 
 
+def _mat_struct_example(compressed: bool) -> bytes:
+    """A struct with vector, matrix, nested-struct and text fields, and a matrix."""
+    v = np.linspace(-1.0, 1.0, 12)
+    buf = io.BytesIO()
+    savemat(buf, {"meas": {"v": v[:, None], "M": np.column_stack([v, 0.03 * np.sign(v)]),
+                           "sub": {"f": (0.03 * np.sign(v))[None, :]}, "note": "run"},
+                  "data": np.column_stack([v, 2 * v])}, do_compression=compressed)
+    return buf.getvalue()
+
+
+MAT_STRUCT_PLAIN = _mat_struct_example(False)
+MAT_STRUCT_COMPRESSED = _mat_struct_example(True)
+STRUCT_COLS = [{"velocity": "meas.v", "force": "meas.sub.f"},
+               {"velocity": "meas.M[1]", "force": "meas.M[2]"},
+               {"velocity": "data[1]", "force": "data[2]"}]
+
+
 def _npy_members() -> dict[str, bytes]:
     with zipfile.ZipFile(EXAMPLE_NPZ) as zf:
         return {info.filename: zf.read(info) for info in zf.infolist()}
@@ -143,3 +160,41 @@ def test_mutated_mat(edits, compressed_payload, columns):
             pos, k = pos + 8 + n, k + 1
         blob = bytes(out)
     _load(blob, ".mat", columns)
+
+
+@FUZZ
+@given(edits=EDITS, compressed=st.booleans(), columns=st.sampled_from(STRUCT_COLS))
+def test_mutated_mat_struct_and_matrix(edits, compressed, columns):
+    """Dotted struct fields and matrix columns of a mutated file: data or DataError."""
+    if not compressed:
+        blob = _mutate(MAT_STRUCT_PLAIN, edits)
+    else:  # mutate the inflated content of one variable, then recompress it
+        out, pos, k = bytearray(MAT_STRUCT_COMPRESSED[:128]), 128, 0
+        target = edits[0][1] % 2
+        while pos + 8 <= len(MAT_STRUCT_COMPRESSED):
+            mdtype, n = struct.unpack_from("<II", MAT_STRUCT_COMPRESSED, pos)
+            payload = MAT_STRUCT_COMPRESSED[pos + 8 : pos + 8 + n]
+            if mdtype == 15 and k == target:
+                payload = zlib.compress(_mutate(zlib.decompress(payload), edits))
+            out += struct.pack("<II", mdtype, len(payload)) + payload
+            pos, k = pos + 8 + n, k + 1
+        blob = bytes(out)
+    _load(blob, ".mat", columns)
+
+
+def test_struct_examples_load_unmutated():
+    """The fuzzed struct files are good to start with (so the fuzzing reaches the data)."""
+    for blob in (MAT_STRUCT_PLAIN, MAT_STRUCT_COMPRESSED):
+        for columns in STRUCT_COLS:
+            with tempfile.TemporaryDirectory() as d:
+                p = Path(d) / "s.mat"
+                p.write_bytes(blob)
+                data = load_data(p, columns)
+                np.testing.assert_array_equal(data["velocity"], np.linspace(-1.0, 1.0, 12))
+
+
+@FUZZ
+@given(text=st.text(alphabet="0123456789,;.\t eE+-xs[]#\n", max_size=300))
+def test_random_text_layouts(text):
+    """Any mix of delimiters, decimal separators and unit-like cells: data or DataError."""
+    _load(("t;x\n" + text).encode(), ".csv", {"time": "t", "position": "x"})
