@@ -2,8 +2,13 @@
 
 * static fit of a 10 000-point friction-velocity map (asymmetric, plain and robust);
 * pairs bootstrap (200 resamples) of the bundled 24-point example map;
-* dynamic (σ0, σ1) fit on 2 s of 5 kHz presliding data (10 000 samples);
+* dynamic (σ0, σ1) fit on 2 s of 1 kHz (≈ 2 000 samples) and 2 s of 5 kHz presliding data
+  (≈ 10 000 samples);
 * drive fit on 4 s of 5 kHz closed-loop data.
+
+Times are CPU time of this process (``time.process_time``; IPOPT and numpy run
+single-threaded here), so they do not depend on what else the 2-core machine runs. The issue's
+goals are printed as ``target: NAME = VALUE s (goal <= GOAL)`` lines.
 
 Run: ``python benchmarks/bench_identification.py``.
 """
@@ -32,10 +37,13 @@ TRUE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=
 T = 2e-4
 
 
-def _timed(label: str, fn):  # type: ignore[no-untyped-def]
-    t0 = time.perf_counter()
+def _timed(label: str, fn, target: tuple[str, float] | None = None):  # type: ignore[no-untyped-def]
+    t0 = time.process_time()
     out = fn()
-    print(f"{label:<58s} {time.perf_counter() - t0:8.3f} s")
+    cpu = time.process_time() - t0
+    print(f"{label:<58s} {cpu:8.3f} s CPU")
+    if target is not None:
+        print(f"target: {target[0]} = {cpu:.3g} s (goal <= {target[1]:g})")
     return out
 
 
@@ -51,7 +59,8 @@ def main() -> None:
                  lambda: StaticFrictionFit(asymmetric=True).fit(data))
     print(f"    fc={fit.params_.fc:.5g} fs={fit.params_.fs:.5g} vs={fit.params_.vs:.4g}")
     rob = _timed("static fit, 10 000 points, asymmetric, robust (Huber)",
-                 lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data))
+                 lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data),
+                 ("static_fit_10k", 0.2))
     print(f"    fc={rob.params_.fc:.5g} fs={rob.params_.fs:.5g} vs={rob.params_.vs:.4g}")
 
     example = load_data(resources.files("smcdesign") / "data" / "example_static_map.csv",
@@ -66,13 +75,16 @@ def main() -> None:
           f"({info.get('discarded')} of {info.get('resamples')} resamples discarded)")
 
     plant = reduced_order_model(friction=TRUE)
-    pre = presliding_experiment(plant, T, Instrument(seed=0), hold=0.15, ramp_time=0.65)
-    print(f"    presliding data: {len(pre)} samples = {len(pre) * T:.2f} s at {1 / T:.0f} Hz")
-    dyn = _timed("dynamic fit (sigma0, sigma1), 2 s at 5 kHz, IPOPT",
-                 lambda: DynamicFrictionFit(static, plant.mech.inertia).fit(pre))
-    r = dyn.result_
-    print(f"    sigma0={r.params.sigma0:.5g} sigma1={r.params.sigma1:.5g} "
-          f"({r.iterations} iterations, NLP {r.solve_time:.2f} s)")
+    for ts, name, goal in ((1e-3, "dynamic_fit_2000", 30.0), (T, "dynamic_fit_5khz_2s", 5.0)):
+        pre = presliding_experiment(plant, ts, Instrument(seed=0), hold=0.15, ramp_time=0.5)
+        print(f"    presliding data: {len(pre)} samples = {len(pre) * ts:.2f} s at "
+              f"{1 / ts:.0f} Hz")
+        dyn = _timed(f"dynamic fit (sigma0, sigma1), {len(pre)} samples, IPOPT",
+                     lambda pre=pre: DynamicFrictionFit(static, plant.mech.inertia).fit(pre),
+                     (name, goal))
+        r = dyn.result_
+        print(f"    sigma0={r.params.sigma0:.5g} sigma1={r.params.sigma1:.5g} "
+              f"({r.iterations} iterations, NLP {r.solve_time:.2f} s wall; {r.message})")
 
     traj = closed_loop_trajectory(plant, T, Instrument(seed=0, torque_noise_std=2e-3),
                                   duration=4.0)

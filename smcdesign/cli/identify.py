@@ -9,8 +9,13 @@
     smcdesign identify drive   DATA --time-col T --position-col X --force-col F
                                --out FIT.json [--plot FILE.png]
 
-All take ``--scale SIGNAL=FACTOR`` (repeatable) to convert file units to SI, e.g.
-``--scale velocity=1e-6`` for µm/s, and ``--quiet``. The fits are the library's
+All take ``--scale NAME=FACTOR`` (repeatable; NAME a signal or its column) to convert
+file units to SI, e.g. ``--scale velocity=1e-6`` or ``--scale v_um_s=1e-6`` for µm/s,
+``--columns MATRIX=NAME,...`` to name the columns of a matrix variable (or give a column
+as ``MATRIX[k]``, a struct field as ``STRUCT.FIELD``), and ``--quiet``; a units row under a
+CSV header is carried into the JSON's ``units`` and the plot. ``identify static
+--bootstrap N`` gives bootstrap standard errors. The summary line adds the fit % and the
+residual whiteness (:attr:`smcdesign.identification.FitResult.quality`). The fits are the library's
 (:mod:`smcdesign.identification`). Before anything is read, the outputs are checked
 (:func:`smcdesign.cli.check_outputs`: not an input — DATA, ``--static`` —, their folder
 exists), the ``--plot`` format is known and the column options name different columns.
@@ -35,15 +40,19 @@ from smcdesign.cli import OUT_FOLDER_NOTE, add_output_options, check_outputs, su
 __all__ = ["register"]
 
 
-def _parse_scale(items: list[str] | None, roles: tuple[str, ...]) -> dict[str, float]:
+def _parse_scale(items: list[str] | None, roles: tuple[str, ...],
+                 columns: tuple[str, ...] = ()) -> dict[str, float]:
+    """``--scale NAME=FACTOR`` items: NAME a signal (role) or the column read for one."""
     out: dict[str, float] = {}
     for item in items or []:
         name, sep, val = item.partition("=")
         if not sep:
-            raise ValueError(f"--scale expects SIGNAL=FACTOR, got {item!r}")
+            raise ValueError(f"--scale expects SIGNAL=FACTOR or COLUMN=FACTOR, got {item!r}")
         name = name.strip()
-        if name not in roles:
-            raise ValueError(f"--scale: unknown signal {name!r}; signals are {', '.join(roles)}")
+        if name not in roles and name not in columns:
+            cols = f" or its column ({', '.join(columns)})" if columns else ""
+            raise ValueError(f"--scale: unknown signal {name!r}; use a signal "
+                             f"({', '.join(roles)}){cols}")
         try:
             factor = float(val)
         except ValueError:
@@ -52,6 +61,60 @@ def _parse_scale(items: list[str] | None, roles: tuple[str, ...]) -> dict[str, f
             raise ValueError(f"--scale {name}: factor must be finite and non-zero")
         out[name] = factor
     return out
+
+
+def _parse_matrix_columns(items: list[str] | None) -> dict[str, list[str]]:
+    """``--columns VAR=a,b,c`` items: names of the columns of matrix variable VAR."""
+    out: dict[str, list[str]] = {}
+    for item in items or []:
+        var, sep, names = item.partition("=")
+        var = var.strip()
+        if not sep or not var or not names.strip():
+            raise ValueError(f"--columns expects MATRIX=NAME,NAME,..., got {item!r}")
+        if var in out:
+            raise ValueError(f"--columns: matrix {var!r} is named twice")
+        out[var] = [n.strip() for n in names.split(",")]
+    return out
+
+
+def _load(args: argparse.Namespace, cols: dict[str, str], path: str | None = None) -> Any:
+    """Read ``cols`` (role → column) of DATA (or ``path``) with ``--scale`` / ``--columns``.
+
+    ``--scale`` names a signal or a column (the ``--*-col`` value); the data keep the
+    units of a units row (``MeasuredData.units``) for the fit JSON and plot.
+    """
+    from smcdesign.identification.data import load_data
+
+    matrix = _parse_matrix_columns(getattr(args, "columns", None))
+    scale = _parse_scale(args.scale, tuple(cols), tuple(dict.fromkeys(cols.values())))
+    return load_data(args.data if path is None else path, cols, scale=scale,
+                     matrix_columns=matrix or None)
+
+
+def _quality_text(result: Any) -> str:
+    """``"; fit 98.1 %, residuals white (Ljung-Box p 0.42, 10 lags)"`` or ``""``."""
+    q = getattr(result, "quality", None)
+    if q is None or not math.isfinite(q.fit_percent):
+        return ""
+    text = f"; fit {q.fit_percent:.4g} %"
+    if math.isfinite(q.whiteness_p):
+        verdict = "white" if q.whiteness_p >= 0.05 else "correlated"
+        text += (f", residuals {verdict} (Ljung-Box p {q.whiteness_p:.2g}, "
+                 f"{q.lags} lags)")
+    return text
+
+
+def _count(text: str | None, what: str) -> int | None:
+    """A non-negative integer option value (``None`` stays ``None``)."""
+    if text is None:
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        raise ValueError(f"{what} must be an integer >= 0, got {text!r}") from None
+    if n < 0:
+        raise ValueError(f"{what} must be an integer >= 0, got {text!r}")
+    return n
 
 
 def _positive(text: str, what: str) -> float:
@@ -119,7 +182,8 @@ def _finish(result: Any, args: argparse.Namespace, what: str,
     files.append((args.out, text.encode("utf-8")))
     write_files(files)
     written = f"{args.out}" + (f" and {args.plot}" if args.plot is not None else "")
-    summary(args, f"wrote {written}: {what}" + (" (forced)" if forced else ""))
+    summary(args, f"wrote {written}: {what}{_quality_text(result)}"
+            + (" (forced)" if forced else ""))
     return 0
 
 
@@ -133,25 +197,30 @@ def _fit(estimator: Any, data: Any, force: bool, quiet: bool = False) -> Any:
 
 
 def _cmd_static(args: argparse.Namespace) -> int:
-    from smcdesign.identification.data import load_data
     from smcdesign.identification.static import StaticFrictionFit
 
     _check_paths(args, {"--velocity-col": args.velocity_col, "--force-col": args.force_col})
-    scale = _parse_scale(args.scale, ("velocity", "force"))
-    data = load_data(
-        args.data, {"velocity": args.velocity_col, "force": args.force_col}, scale=scale
+    data = _load(args, {"velocity": args.velocity_col, "force": args.force_col})
+    delta_free = args.delta.strip().lower() == "free"
+    est = StaticFrictionFit(
+        asymmetric=args.asymmetric, robust=args.robust, stribeck=args.stribeck,
+        bootstrap=_count(args.bootstrap, "--bootstrap") or 0,
+        random_state=_count(args.seed, "--seed"),
+        units=data.unit_labels({"velocity": "rad/s", "force": "N·m"}),
+        fit_delta=delta_free, delta=2.0 if delta_free else _positive(args.delta, "--delta"),
+        velocity_resolution=(None if args.velocity_resolution is None else _positive(
+            args.velocity_resolution, "--velocity-resolution [rad/s]")),
     )
-    est = StaticFrictionFit(asymmetric=args.asymmetric, robust=args.robust)
     fit = _fit(est, data, args.force, args.quiet)
     r: Any = fit.result_
     p = r.params
     return _finish(r, args, f"static fit of {r.n} points: Fc={p.fc:.6g} Fs={p.fs:.6g} "
-                            f"vs={p.vs:.6g} sigma2={p.sigma2:.6g}, RMSE {r.rmse:.3g}, "
+                            f"vs={p.vs:.6g} sigma2={p.sigma2:.6g} ({p.shape()} Stribeck term), "
+                            f"RMSE {r.rmse:.3g}, "
                             f"R2 {r.r2:.6f}", getattr(fit, "forced_", None))
 
 
 def _cmd_dynamic(args: argparse.Namespace) -> int:
-    from smcdesign.identification.data import load_data
     from smcdesign.identification.dynamic import DynamicFrictionFit
     from smcdesign.identification.static import StaticFrictionResult
 
@@ -159,17 +228,16 @@ def _cmd_dynamic(args: argparse.Namespace) -> int:
                         "--position-col": args.position_col})
     inertia = _positive(args.inertia, "--inertia [kg·m²]")
     static, stderr = StaticFrictionResult.load_params(args.static)
-    scale = _parse_scale(args.scale, ("time", "input", "position"))
-    data = load_data(
-        args.data,
-        {"time": args.time_col, "input": args.input_col, "position": args.position_col},
-        scale=scale,
-    )
+    data = _load(args, {"time": args.time_col, "input": args.input_col,
+                        "position": args.position_col})
     from smcdesign._core.progress import Busy
 
     with Busy("fitting DynamicFrictionFit (IPOPT)", enabled=not (args.quiet or args.verbose)):
         fit = DynamicFrictionFit(
-            static, inertia, static_stderr=stderr, verbose=args.verbose
+            static, inertia, static_stderr=stderr, verbose=args.verbose,
+            time_budget=_positive(args.time_budget, "--time-budget [s]"),
+            position_resolution=(None if args.position_resolution is None else _positive(
+                args.position_resolution, "--position-resolution [rad]")),
         ).fit(data)
     r: Any = fit.result_
     if not r.success:  # nothing is written for a fit that did not converge
@@ -182,18 +250,17 @@ def _cmd_dynamic(args: argparse.Namespace) -> int:
 
 
 def _cmd_drive(args: argparse.Namespace) -> int:
-    from smcdesign.identification.data import load_data
     from smcdesign.identification.drive import DriveFit
 
     _check_paths(args, {"--time-col": args.time_col, "--position-col": args.position_col,
                         "--force-col": args.force_col})
-    scale = _parse_scale(args.scale, ("time", "position", "force"))
     cols = {"time": args.time_col, "position": args.position_col, "force": args.force_col}
-    data = load_data(args.data, cols, scale=scale)
+    data = _load(args, cols)
     # the validation record is read before the fit, so that a bad file fails early
-    vdata = load_data(args.validate, cols, scale=scale) if args.validate else None
+    vdata = _load(args, cols, args.validate) if args.validate else None
     est = DriveFit(coulomb="asymmetric" if args.asymmetric else "symmetric",
-                   processing=args.processing)
+                   processing=args.processing, offset=not args.no_offset,
+                   nonnegative=args.nonnegative)
     fit = _fit(est, data, args.force, args.quiet)
     r: Any = fit.result_
     vmsg = ""
@@ -239,9 +306,16 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="also plot data, fit and residuals (format from the suffix; written "
                    "together with the JSON, or neither)")
     p.add_argument(
-        "--scale", action="append", metavar="SIGNAL=FACTOR",
-        help="multiply a signal by FACTOR to get SI units, e.g. velocity=1e-6 for µm/s "
-        "(repeatable)",
+        "--scale", action="append", metavar="NAME=FACTOR",
+        help="multiply a signal by FACTOR to get SI units; NAME is the signal or its column, "
+        "e.g. velocity=1e-6 or v_um_s=1e-6 for µm/s, t_ms=1e-3 for ms (repeatable). With a "
+        "units row under the header, the fit JSON and plot carry the units",
+    )
+    p.add_argument(
+        "--columns", action="append", metavar="MATRIX=NAME,NAME,...",
+        help="name the columns of an N×k matrix variable (.mat, .npz) to use them as "
+        "--*-col values, e.g. data=t,x,F; or give a column as MATRIX[k] (k from 1, as "
+        "MATLAB's data(:,k)) and a struct field as STRUCT.FIELD (repeatable)",
     )
 
 
@@ -275,6 +349,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                     help="friction torque column [N·m] (after --scale)")
     ps.add_argument("--asymmetric", action="store_true", help="fit each velocity side separately")
     ps.add_argument("--robust", action="store_true", help="Huber loss (robust to outliers)")
+    ps.add_argument("--bootstrap", default="0", metavar="N",
+                    help="standard errors, covariance and correlation from N pairs-bootstrap "
+                    "refits (robust spread; default 0: Gauss-Newton); the resample counts go "
+                    "in the JSON's fit.bootstrap")
+    ps.add_argument("--seed", default=None, metavar="S",
+                    help="seed of the bootstrap resampling (default: a fresh one)")
+    ps.add_argument("--stribeck", choices=("either", "falling", "rising"), default="either",
+                    help="sign of the Stribeck term per side: either (default; the JSON's "
+                    "\"stribeck\" says which was found), falling (Fs >= Fc) or rising "
+                    "(Fs < Fc)")
+    ps.add_argument("--delta", default="2", metavar="DELTA|free",
+                    help="Stribeck exponent: a number (fixed, default 2) or 'free' (fitted)")
+    ps.add_argument("--velocity-resolution", metavar="DV",
+                    help="velocity resolution [rad/s, after --scale]: points slower than 10 "
+                    "resolutions are excluded (and said)")
     _force_option(ps)
     ps.set_defaults(func=_cmd_static)
 
@@ -292,6 +381,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     pd.add_argument("--static", required=True, metavar="FIT.json", help="static fit JSON")
     pd.add_argument("--inertia", required=True, metavar="J", help="inertia [kg·m²]")
     pd.add_argument("--verbose", action="store_true", help="print IPOPT progress")
+    pd.add_argument("--time-budget", default="120", metavar="S",
+                    help="CPU-time budget of the solve [s] (default 120); a fit that runs "
+                    "out of it is reported as not converged and nothing is written")
+    pd.add_argument("--position-resolution", metavar="DX",
+                    help="encoder resolution [rad, after --scale] (default: the data's "
+                    "quantization step); a motion of fewer than 3 counts is refused")
     pd.set_defaults(func=_cmd_dynamic)
 
     pv = what.add_parser(
@@ -320,5 +415,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="cross-test validation record (same columns and --scale): its relative force "
         "error 100·|y − Φθ|/|y| [%%] is printed and stored in the JSON's \"validation\"",
     )
+    pv.add_argument("--no-offset", action="store_true",
+                    help="fit no constant torque offset (symmetric Coulomb)")
+    pv.add_argument("--nonnegative", action="store_true",
+                    help="constrain viscous and Coulomb >= 0 (bounded least squares; a "
+                    "coefficient held on 0 is named in the JSON's message)")
     _force_option(pv)
     pv.set_defaults(func=_cmd_drive)

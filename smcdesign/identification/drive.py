@@ -231,6 +231,15 @@ class DriveFit(Estimator):
         (Butterworth on position and force, then parallel ``scipy.signal.decimate`` of the
         force and the regressors; ``cutoff_hz`` default fs/10, ``decimate`` default
         fs/cut-off, no dead-band unless ``deadband`` is given).
+    offset : bool
+        Estimate a constant torque offset (default True; symmetric Coulomb only: with one
+        level per direction the offset is not separable and is reported as 0). False fits
+        ``u = J a + b v + Fc sign(v)``.
+    nonnegative : bool
+        Constrain viscous and Coulomb level(s) to be >= 0 (bounded least squares,
+        ``scipy.optimize.lsq_linear``; the message names a coefficient held on its bound).
+        Default False: the unconstrained solution, refused by the plausibility checks when
+        a level comes out negative (or, forced, listed in the JSON's ``"forced"``).
 
     Attributes
     ----------
@@ -259,6 +268,10 @@ class DriveFit(Estimator):
         "hac_lag": Integer(1, optional=True),
         "processing": Choice(("filtered", "idim")),
     }
+
+    def _check_more_options(self) -> None:
+        if not isinstance(self.offset, bool) or not isinstance(self.nonnegative, bool):
+            raise ValueError("offset and nonnegative must be True or False")
     _extra_fitted = {"condition_number_": "condition_number"}
 
     def __init__(
@@ -275,6 +288,8 @@ class DriveFit(Estimator):
         hac_lag: int | None = None,
         cond_threshold: float = 1e3,
         processing: str = "filtered",
+        offset: bool = True,
+        nonnegative: bool = False,
     ) -> None:
         self.cutoff_hz = cutoff_hz
         self.filter_order = filter_order
@@ -287,6 +302,8 @@ class DriveFit(Estimator):
         self.hac_lag = hac_lag
         self.cond_threshold = cond_threshold
         self.processing = processing
+        self.offset = offset
+        self.nonnegative = nonnegative
 
     def fit(self, data: MeasuredData | Mapping[str, ArrayLike], *,
             force: bool = False) -> DriveFit:
@@ -464,6 +481,12 @@ class DriveFit(Estimator):
         coef = np.array([res.params[nm] for nm in names])
         return float(100.0 * np.linalg.norm(y - X @ coef) / np.linalg.norm(y))
 
+    def _observed_and_predicted(self, data: MeasuredData) -> tuple[FloatArray, FloatArray]:
+        """Processed torque of ``data`` and Φθ of the fitted parameters (for compare())."""
+        res: DriveFitResult = self.result_  # type: ignore[assignment]
+        _td, X, y, _v, _a, names, _c, _db, _k, _T = self._regressors(data, res.deadband)
+        return y, X @ np.array([res.params[nm] for nm in names])
+
     def _fit(self, md: MeasuredData) -> DriveFitResult:
         td, X, y, vk, ak, names, cutoff, db, k, T = self._regressors(md)
         fs = 1.0 / T
@@ -476,7 +499,24 @@ class DriveFit(Estimator):
                 f"drive fit: the regressor is ill-conditioned (condition number {cond:.3g} > "
                 f"{self.cond_threshold:g}); excite more acceleration/velocity variety"
             )
+        if not self.offset and self.coulomb == "symmetric":
+            X, Xs, scale, names = X[:, :3], Xs[:, :3], scale[:3], names[:3]
+            cond = float(np.linalg.cond(Xs))
         theta_s, _rss, rank, _sv = np.linalg.lstsq(Xs, y, rcond=None)
+        held: list[str] = []
+        if self.nonnegative:
+            from scipy.optimize import lsq_linear
+
+            lb = np.full(len(names), -np.inf)
+            lb[1:3] = 0.0  # viscous, coulomb (and coulomb_neg: its column is −[v < 0])
+            if self.coulomb == "asymmetric":
+                lb[3] = 0.0
+            if np.any(theta_s < lb):
+                bounded = lsq_linear(Xs, y, bounds=(lb, np.full(len(names), np.inf)))
+                theta_s = bounded.x
+                on = (lb == 0.0) & (theta_s <= 1e-12 * np.max(np.abs(theta_s)))
+                theta_s = np.where(on, 0.0, theta_s)
+                held = [nm for nm, h in zip(names, on, strict=True) if h]
         coef = theta_s / scale
         pred = X @ coef
         resid = y - pred
@@ -497,9 +537,13 @@ class DriveFit(Estimator):
             no_stderr = f"; no standard errors ({self.stderr_method}: {exc})"
             stderr = {nm: math.inf for nm in names}
         params = {nm: float(c) for nm, c in zip(names, coef, strict=True)}
-        if self.coulomb == "asymmetric":
+        if self.coulomb == "asymmetric" or not self.offset:
             params["offset"] = 0.0
         success, message = _status(names, Xs, int(rank), coef, cond)
+        if held:
+            message += (f"; bounded least squares: {', '.join(held)} held on the bound 0 "
+                        "(the unconstrained estimate is negative)")
+            warn(f"drive fit: {', '.join(held)} held on the bound 0 (nonnegative=True)")
         metrics = fit_metrics(y, resid)
         return DriveFitResult(
             params=params,

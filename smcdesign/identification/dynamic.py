@@ -228,6 +228,12 @@ class DynamicFrictionResult(FitResult):
         IPOPT iterations.
     solve_time : float
         Wall time of the NLP solve [s].
+    drift : float
+        Estimated linear drift of the position sensor [rad/s] (0 unless ``drift``);
+        included in ``predicted``.
+    offset : float
+        Position offset removed before solving (the first sample) [rad]; ``predicted``
+        includes it.
     success : bool
         Whether IPOPT converged: ``Solve_Succeeded``, or (the problem is non-smooth at
         rest) ``Solved_To_Acceptable_Level`` / ``Search_Direction_Becomes_Too_Small`` / a
@@ -259,6 +265,8 @@ class DynamicFrictionResult(FitResult):
     initial_guess: Mapping[str, float]
     iterations: int
     solve_time: float
+    drift: float = 0.0
+    offset: float = 0.0
     units: Mapping[str, str] = dataclasses.field(
         default_factory=lambda: {"time": "s", "position": "rad", "velocity": "rad/s",
                                  "force": "N·m"}
@@ -293,6 +301,7 @@ class DynamicFrictionResult(FitResult):
             "rmse": self.rmse, "r2": self.r2, "n": self.n, "free": list(self.free),
             "inertia": self.inertia, "iterations": self.iterations,
             "initial_guess": dict(self.initial_guess),
+            "drift": self.drift, "offset": self.offset, "solve_time": self.solve_time,
         }
         out.update(self._status_dict())
         return out
@@ -368,6 +377,27 @@ class DynamicFrictionFit(Estimator):
         exact second derivatives.
     verbose : bool
         Print IPOPT's iteration log (progress on long fits).
+    time_budget : float
+        CPU-time budget of the IPOPT solve [s] (default 120). A solve that runs out of it
+        returns ``success=False`` with a message saying so (the CLI then writes nothing).
+    position_resolution : float, optional
+        Position resolution [rad] (one encoder count). Default: the quantization step of
+        the position data when its values lie on a grid (an encoder), else unknown (and the
+        identifiability check below is skipped).
+    min_counts : float
+        Identifiability of σ0: the position must move by at least this many resolutions
+        (default 3). The presliding displacement is ≈ F/σ0, so a 10 % change of σ0 moves
+        the position by at most a tenth of its range: below a few counts σ0 is not
+        determined, and the fit is refused before solving, with the numbers.
+    drift : bool
+        Estimate a linear drift of the position sensor [rad/s] with the parameters
+        (default True; reported as ``drift`` in the result). The position offset is always
+        removed before solving (the record's first position is subtracted and θ(0)
+        estimated relative to it), so an encoder offset does not degrade the scaling.
+    max_gap : float
+        Sampling may be irregular (the input is held over each actual step), but a step
+        longer than ``max_gap`` × the median step is refused: a gap in the record (default
+        5).
 
     Attributes
     ----------
@@ -392,6 +422,10 @@ class DynamicFrictionFit(Estimator):
         "substeps": Integer(1, optional=True),
         "hessian": Choice(("gauss-newton", "exact")),
         "tol": Real(),
+        "time_budget": Real(unit="s"),
+        "position_resolution": Real(optional=True, unit="rad"),
+        "min_counts": Real(),
+        "max_gap": Real(minimum=1.0),
     }
     _extra_fitted = {"initial_guess_": "initial_guess"}
 
@@ -410,6 +444,11 @@ class DynamicFrictionFit(Estimator):
         tol: float = 1e-9,
         hessian: str = "gauss-newton",
         verbose: bool = False,
+        time_budget: float = 120.0,
+        position_resolution: float | None = None,
+        min_counts: float = 3.0,
+        drift: bool = True,
+        max_gap: float = 5.0,
     ) -> None:
         self.static = static
         self.inertia = inertia
@@ -423,6 +462,11 @@ class DynamicFrictionFit(Estimator):
         self.tol = tol
         self.hessian = hessian
         self.verbose = verbose
+        self.time_budget = time_budget
+        self.position_resolution = position_resolution
+        self.min_counts = min_counts
+        self.drift = drift
+        self.max_gap = max_gap
 
     # ---------------------------------------------------------------------------------
     def _check_more_options(self) -> None:
@@ -449,11 +493,38 @@ class DynamicFrictionFit(Estimator):
                 raise ValueError(f"unknown parameter(s) in initial: {', '.join(unknown)}")
 
     def _validate(self, md: MeasuredData) -> None:
+        from smcdesign.identification.sanity import quantization_step
+
         md.check_time("time", min_samples=20)
         if np.ptp(md["input"]) == 0:
             raise DataError(f"{md.where('input')}: the input torque is constant: no excitation")
         if np.ptp(md["position"]) == 0:
             raise DataError(f"{md.where('position')}: the position never changes")
+        dt = np.diff(md["time"])
+        med = float(np.median(dt))
+        gap = int(np.argmax(dt))
+        if dt[gap] > self.max_gap * med:
+            raise DataError(
+                f"{md.where('time')}: a gap in the sampling at {md.row(gap + 1)}: step "
+                f"{dt[gap]:.4g} s is {dt[gap] / med:.3g} × the median step {med:.4g} s "
+                f"(more than max_gap={self.max_gap:g}); split the record there"
+            )
+        th = md["position"]
+        q = self.position_resolution
+        origin = "given"
+        if q is None:
+            q = quantization_step(th - th[0])
+            origin = "the data's quantization"
+        if q is not None:
+            counts = float(np.ptp(th)) / q
+            if counts < self.min_counts:
+                raise FitError(
+                    f"dynamic fit refused: {md.where('position')} moves by {counts:.3g} "
+                    f"count(s) (range {float(np.ptp(th)):.3g} rad at a resolution of "
+                    f"{q:.3g} rad, from {origin}), fewer than min_counts={self.min_counts:g}: "
+                    f"a 10 % change of sigma0 moves it by at most {0.1 * counts:.2g} count, "
+                    "so the data cannot determine sigma0 (excite a larger presliding motion)"
+                )
 
     def fit(self, data: MeasuredData | Mapping[str, ArrayLike]) -> DynamicFrictionFit:
         """Fit to ``data`` with signals ``time`` [s], ``input`` [N·m], ``position`` [rad].
@@ -468,7 +539,13 @@ class DynamicFrictionFit(Estimator):
         free = tuple(self.free)
         t = np.asarray(md["time"], float)
         u = np.asarray(md["input"], float)
-        th = np.asarray(md["position"], float)
+        th_raw = np.asarray(md["position"], float)
+        # the offset is removed before solving: an encoder offset of 1e-3 rad on a presliding
+        # range of 1e-6 rad leaves the scaled initial state at 1e3 and IPOPT failing
+        # (Invalid_Number_Detected); θ(0) is estimated relative to the first sample
+        th_ref = float(th_raw[0])
+        th = th_raw - th_ref
+        tt = t - t[0]
         n = t.size
         J = float(self.inertia)
         static = self.static
@@ -518,6 +595,7 @@ class DynamicFrictionFit(Estimator):
         hp = np.concatenate([h, np.zeros(pad)]).reshape(K, M).T
         yp = np.concatenate([th, np.zeros(pad)]).reshape(K, M).T
         wp = np.concatenate([np.ones(n), np.zeros(pad)]).reshape(K, M).T
+        tp = np.concatenate([tt, np.zeros(pad)]).reshape(K, M).T
 
         # interval function on scaled states
         xs0 = ca.SX.sym("xs0", 3)
@@ -534,7 +612,11 @@ class DynamicFrictionFit(Estimator):
         imap = interval.map(K, "serial")
 
         nf = len(free)
+        nd = 1 if self.drift else 0
         xi = ca.MX.sym("xi", nf)
+        dr = ca.MX.sym("drift", nd)
+        # drift scaled so that one unit moves the position by y_sc over the record
+        dr_sc = y_sc / max(float(tt[-1]), 1e-300)
         Xs = ca.MX.sym("X", 3, K)
         pvec = []
         idx = {k: i for i, k in enumerate(free)}
@@ -548,10 +630,11 @@ class DynamicFrictionFit(Estimator):
                 pvec.append(ca.MX(float(base[name])))
         p_mx = ca.vertcat(*pvec)
         Theta, Xend = imap(Xs, ca.DM(up), ca.DM(hp), ca.repmat(p_mx, 1, K))
-        rvec = ca.vec(ca.DM(np.sqrt(wp / n)) * (Theta - ca.DM(yp)) / y_sc)
+        model_y = Theta + dr_sc * dr * ca.DM(tp) if nd else Theta
+        rvec = ca.vec(ca.DM(np.sqrt(wp / n)) * (model_y - ca.DM(yp)) / y_sc)
         obj = 0.5 * ca.sumsqr(rvec)
         g = ca.vec(Xend[:, : K - 1] - Xs[:, 1:])
-        wvar = ca.veccat(xi, Xs)
+        wvar = ca.veccat(xi, dr, Xs)
 
         # initial nodes from the data: θ measured, ω by differences, z ≈ u / σ0 (clipped)
         th_s = np.convolve(th, np.ones(5) / 5, mode="same")
@@ -560,16 +643,17 @@ class DynamicFrictionFit(Estimator):
         z0 = np.clip(u / s0g, -zmax, zmax)
         nodes = np.arange(K) * M
         X0 = np.vstack([th[nodes], om[nodes], z0[nodes]]) / xsc[:, None]
-        lbx = -np.inf * np.ones(nf + 3 * K)
-        ubx = np.inf * np.ones(nf + 3 * K)
+        nx = nf + nd
+        lbx = -np.inf * np.ones(nx + 3 * K)
+        ubx = np.inf * np.ones(nx + 3 * K)
         lbx[:nf] = -8.0
         ubx[:nf] = 8.0
         if not self.estimate_initial_state:
             fixed0 = np.array([th[0], 0.0, 0.0]) / xsc
-            lbx[nf:nf + 3] = fixed0
-            ubx[nf:nf + 3] = fixed0
+            lbx[nx:nx + 3] = fixed0
+            ubx[nx:nx + 3] = fixed0
             X0[:, 0] = fixed0
-        w0 = np.concatenate([np.zeros(nf), X0.T.ravel()])
+        w0 = np.concatenate([np.zeros(nx), X0.T.ravel()])
         opts: dict[str, Any] = {
             "ipopt.print_level": 5 if self.verbose else 0,
             "print_time": bool(self.verbose),
@@ -581,6 +665,7 @@ class DynamicFrictionFit(Estimator):
             "ipopt.acceptable_obj_change_tol": 1e-10,
             "ipopt.acceptable_constr_viol_tol": 1e-9,
             "ipopt.acceptable_iter": 3,
+            "ipopt.max_cpu_time": float(self.time_budget),
             "ipopt.sb": "yes",
         }
         if self.hessian == "gauss-newton":
@@ -613,6 +698,7 @@ class DynamicFrictionFit(Estimator):
             and gviol < 1e-6
         )
         iterations = int(stats.get("iter_count", -1))
+        budget = status in ("Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
         if converged:
             success = True
             message = f"converged: IPOPT {status} after {iterations} iterations"
@@ -620,9 +706,19 @@ class DynamicFrictionFit(Estimator):
                 message += (f" (accepted as converged: the problem is non-smooth at rest; "
                             f"shooting gaps {gviol:.1e} < 1e-6"
                             f"{', objective flat over 5 iterations' if stalled else ''})")
+        elif budget:
+            warn(f"dynamic fit: IPOPT ran out of its time budget ({self.time_budget:g} s CPU)")
+            success = False
+            message = (f"not converged: IPOPT used its time budget of {self.time_budget:g} s "
+                       f"CPU after {iterations} iterations ({status}); the estimate is its "
+                       "last iterate (raise time_budget, CLI --time-budget, or fit a "
+                       "shorter record)")
         else:
             if status != "Maximum_Iterations_Exceeded":
-                raise FitSolverError(f"dynamic fit: IPOPT failed ({status})")
+                raise FitSolverError(
+                    f"dynamic fit: IPOPT failed ({status}) after {iterations} iterations; "
+                    "check the static map, the inertia and the units of the data (--scale)"
+                )
             warn(f"dynamic fit: IPOPT stopped at the iteration limit ({self.max_iter})")
             success = False
             message = (f"not converged: IPOPT stopped at the iteration limit max_iter="
@@ -639,7 +735,8 @@ class DynamicFrictionFit(Estimator):
         if tied:
             for k in ("fc", "fs", "vs", "sigma2"):
                 pfull[f"{k}_neg"] = pfull[k]
-        x0_opt = wopt[nf:nf + 3] * xsc
+        x0_opt = wopt[nx:nx + 3] * xsc
+        drift = float(wopt[nf] * dr_sc) if nd else 0.0
 
         # --- single-shooting prediction and sensitivities ------------------------------
         pnum = np.array([pfull[k] for k in PARAM_VECTOR_ORDER])
@@ -652,7 +749,7 @@ class DynamicFrictionFit(Estimator):
             "oe_sensitivity", [x0s, pp], [theta_pred, ca.jacobian(theta_pred, ca.vertcat(x0s, pp))]
         )
         pred, jac = jac_fn(x0_opt, pnum)
-        pred = np.asarray(pred).ravel()
+        pred = np.asarray(pred).ravel() + drift * tt
         jac = np.asarray(jac)
         resid = th - pred
 
@@ -663,11 +760,13 @@ class DynamicFrictionFit(Estimator):
             return np.asarray(j)
 
         cols = [col(k) for k in free]
+        nuisance = [tt] if nd else []
         if self.estimate_initial_state:
-            cols = [jac[:, 0], jac[:, 1], jac[:, 2], *cols]
+            nuisance = [jac[:, 0], jac[:, 1], jac[:, 2], *nuisance]
+        cols = [*nuisance, *cols]
         Jf = np.column_stack(cols)
         cov = covariance_from_jacobian(Jf, resid)
-        off = 3 if self.estimate_initial_state else 0
+        off = len(nuisance)
         se_cond = stderr_from_covariance(cov, free, off)
         se = dict(se_cond)
         cov_free = cov[off:, off:]
@@ -699,8 +798,8 @@ class DynamicFrictionFit(Estimator):
             inertia=J,
             time=t.copy(),
             input=u.copy(),
-            position=th.copy(),
-            predicted=pred,
+            position=th_raw.copy(),
+            predicted=pred + th_ref,
             residuals=resid,
             rmse=metrics["rmse"],
             r2=metrics["r2"],
@@ -708,6 +807,8 @@ class DynamicFrictionFit(Estimator):
             initial_guess=dict(start),
             iterations=iterations,
             solve_time=solve_time,
+            drift=drift,
+            offset=th_ref,
             success=success,
             message=message,
             covariance=cov_free,

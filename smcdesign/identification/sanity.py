@@ -20,8 +20,10 @@ Before fitting (:func:`static_data_problems`, :func:`drive_data_problems`):
 
 After fitting (:func:`static_result_problems`, :func:`drive_result_problems`):
 
-* static map: Fs on its bound 0 (no friction at all), or Fc and σ2 both on their bound 0
-  (a friction that vanishes at speed);
+* static map: a level on its bound 0 (Fs, Fc, σ2), Fs = Fc when only one shape of the
+  Stribeck term is allowed, a stiction peak the data do not support (vs on the lowest
+  value at which enough distinct speeds see the term, or on the fastest speed), δ on the
+  edge of its grid;
 * drive: inertia ≤ 0, viscous or Coulomb level < 0 (only for a full-rank solution: a
   rank-deficient one already says so in its ``success`` and ``message``).
 
@@ -55,6 +57,7 @@ __all__ = [
     "static_result_problems",
     "drive_data_problems",
     "drive_result_problems",
+    "quantization_step",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -209,29 +212,72 @@ def drive_data_problems(est: Any, md: MeasuredData) -> list[str]:
 # result checks
 # ---------------------------------------------------------------------------------------
 def static_result_problems(est: Any, result: Any) -> list[str]:
-    """Why a fitted static map is not a friction map (empty: none)."""
+    """Why a fitted static map is not a friction map the data support (empty: none).
+
+    Per side: a level on its bound 0 (Fs: no friction; Fc: no friction at speed but the
+    viscous part; σ2: the map is not viscous at all), Fs = Fc when only one shape of the
+    Stribeck term was allowed, vs on the floor of the speeds supporting it (a peak fitted
+    to fewer than ``min_peak_speeds`` distinct speeds) or on the fastest speed (the drop is
+    not in the data), and δ on the edge of its grid.
+    """
     v = np.asarray(result.velocity, float)
     f = np.asarray(result.force, float)
     p = result.params
-    sides = [("positive side", False, v > 0), ("negative side", True, v < 0)]
+    support = getattr(result, "support", None) or {}
+    sides = [("positive side", "positive", False, v > 0),
+             ("negative side", "negative", True, v < 0)]
     if not p.asymmetric:
-        sides = [("map", False, np.ones(v.size, bool))]
+        sides = [("map", "map", False, np.ones(v.size, bool))]
     problems = []
-    for label, negative, sel in sides:
+    for label, key, negative, sel in sides:
         if not np.any(sel):
             continue
         tol = BOUND_TOLERANCE * float(np.max(np.abs(f[sel]), initial=0.0))
-        fc, fs, _vs, s2 = p.side(negative)
+        fc, fs, vs, s2 = p.side(negative)
         vmax = float(np.max(np.abs(v[sel])))
         suffix = "_neg" if negative and p.asymmetric else ""
         if fs <= tol:
             problems.append(f"{label}: fs{suffix} = {fs:.4g} is on its bound "
                             "0: the data show no friction")
-        elif fc + s2 * vmax <= tol:
+            continue
+        if fc + s2 * vmax <= tol:
             problems.append(
                 f"{label}: fc{suffix} = {fc:.4g} and sigma2{suffix} = "
                 f"{s2:.4g} are both on their bound 0: the friction would vanish at speed"
             )
+            continue
+        for name, val in ((f"fc{suffix}", fc), (f"sigma2{suffix}", s2 * vmax)):
+            if val <= tol:
+                shown = fc if name.startswith("fc") else s2
+                problems.append(f"{label}: {name} = {shown:.4g} is on its bound 0")
+        side = support.get(key, {}) if isinstance(support, Mapping) else {}
+        allowed = support.get("stribeck_allowed", "either") if isinstance(
+            support, Mapping) else "either"
+        if allowed != "either" and abs(fs - fc) <= tol:
+            problems.append(
+                f"{label}: fs{suffix} = fc{suffix} = {fc:.4g}: the Stribeck term is on its "
+                f"bound (only a {allowed} term allowed)"
+            )
+            continue
+        if abs(fs - fc) <= tol:
+            continue  # no Stribeck term: vs plays no part
+        edge = side.get("vs_edge", "")
+        if edge == "low":
+            problems.append(
+                f"{label}: stiction peak not supported by the data: vs{suffix} = {vs:.4g} "
+                f"sits on the lowest value at which {support.get('min_peak_speeds', 2)} "
+                f"distinct speeds see half of the Stribeck term (slowest speed "
+                f"{side.get('slowest_speed', float('nan')):.4g}); fs{suffix} = {fs:.4g} is "
+                "extrapolated (measure slower speeds, or fix the map)"
+            )
+        elif edge == "high":
+            problems.append(
+                f"{label}: vs{suffix} = {vs:.4g} sits on the fastest speed: the Stribeck "
+                "drop is not in the data (measure faster speeds)"
+            )
+    if isinstance(support, Mapping) and support.get("delta_edge"):
+        problems.append(f"delta = {p.delta:.4g} is on the edge of its search grid "
+                        "(0.5 … 4): the data do not resolve the Stribeck exponent (fix it)")
     return problems
 
 
@@ -253,3 +299,23 @@ def drive_result_problems(est: Any, result: Any) -> list[str]:
         if key in p and p[key] < 0:
             problems.append(f"{key} = {p[key]:.4g} N·m is < 0")
     return problems
+
+
+def quantization_step(x: ArrayLike) -> float | None:
+    """The step of a quantized signal (an encoder's count) or ``None`` when not quantized.
+
+    The smallest positive difference ``q`` between distinct values is the step when every
+    value lies on the grid ``x[0] + k·q`` (to 1 % of a step) and the signal takes at least
+    two distinct values.
+    """
+    xx = np.asarray(x, float)
+    u = np.unique(xx)
+    if u.size < 2:
+        return None
+    q = float(np.min(np.diff(u)))
+    if not q > 0:
+        return None
+    k = (u - u[0]) / q
+    if np.max(np.abs(k - np.round(k))) > 0.01:
+        return None
+    return q

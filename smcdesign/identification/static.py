@@ -33,12 +33,11 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
 from smcdesign._core.validate import nonnegative, positive
-from smcdesign.errors import DataError
-from smcdesign.friction import StribeckSide, steady_state_map, stribeck
+from smcdesign.errors import DataError, FitError
+from smcdesign.friction import StribeckSide, steady_state_map
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.identification._common import (
     VERSION,
-    FitSolverError,
     fit_metrics,
     new_figure,
     pick_solver,
@@ -47,16 +46,21 @@ from smcdesign.identification._common import (
     warn,
     write_json,
 )
-from smcdesign.identification._robust_ls import (
-    _L1_LP_MAX_N,
-    _huber,
-    _huber_nnls,
-    _lad_lp,
-    _residual_scale,
-    _smoothed_l1_nnls,
-    _weighted_nnls,
+from smcdesign.identification._robust_ls import _residual_scale
+from smcdesign.identification._static_side import (
+    ISOLATED_GAP_DECADES,
+    STRIBECK_CHOICES,
+    _final_side,
+    _profile_side,
+    _side_jacobian,
+    _SideFit,
+    _SideProblem,
+    isolated_slow_cluster,
+    peak_speeds,
+    support_floor,
 )
 from smcdesign.identification.base import (
+    Choice,
     Estimator,
     FitResult,
     Integer,
@@ -76,9 +80,12 @@ __all__ = ["StaticFrictionParams", "StaticFrictionResult", "StaticFrictionFit"]
 FloatArray = NDArray[np.float64]
 
 _SIDE_KEYS = ("fc", "fs", "vs", "sigma2")
-#: cvxpy statuses of a final solve that are accepted (anything else raises); only
-#: ``"optimal"`` counts as converged.
-_ACCEPTED_STATUS = ("optimal", "optimal_inaccurate")
+#: A speed is resolved when it is at least this many velocity resolutions (relative error
+#: at most 10 %).
+RESOLVED_STEPS = 10
+#: Distinct speeds a side must keep after excluding unresolved ones (as
+#: :data:`~smcdesign.identification.sanity.MIN_DISTINCT_SPEEDS`).
+MIN_SPEEDS_LEFT = 3
 #: Iterations of the robust residual scale (MAD of the current Huber fit).
 _SCALE_ITERATIONS = 6
 
@@ -90,7 +97,9 @@ class StaticFrictionParams:
     Parameters
     ----------
     fc, fs : float
-        Coulomb and static levels for v > 0 [N or N·m], ``fs >= fc >= 0``, ``fs > 0``.
+        Coulomb and static levels for v > 0 [N or N·m], ``fc >= 0``, ``fs > 0``. Either
+        order: ``fs > fc`` is the classical Stribeck peak (friction falling away from rest),
+        ``fs < fc`` friction rising from rest (:meth:`shape` says which).
     vs : float
         Stribeck velocity for v > 0 [m/s or rad/s], > 0.
     sigma2 : float
@@ -120,18 +129,11 @@ class StaticFrictionParams:
         neg = (self.fc_neg, self.fs_neg, self.vs_neg, self.sigma2_neg)
         if any(v is None for v in neg) and any(v is not None for v in neg):
             raise ValueError("give all of fc_neg, fs_neg, vs_neg, sigma2_neg or none of them")
-        if self.fs < self.fc:
-            raise ValueError(f"fs must be >= fc, got fs={self.fs!r} < fc={self.fc!r}")
         if self.fc_neg is not None:
             nonnegative("fc_neg", self.fc_neg)
             positive("fs_neg", float(self.fs_neg))  # type: ignore[arg-type]
             positive("vs_neg", float(self.vs_neg))  # type: ignore[arg-type]
             nonnegative("sigma2_neg", float(self.sigma2_neg))  # type: ignore[arg-type]
-            if float(self.fs_neg) < self.fc_neg:  # type: ignore[arg-type]
-                raise ValueError(
-                    f"fs_neg must be >= fc_neg, got fs_neg={self.fs_neg!r} < "
-                    f"fc_neg={self.fc_neg!r}"
-                )
 
     @property
     def asymmetric(self) -> bool:
@@ -149,13 +151,32 @@ class StaticFrictionParams:
             )
         return (self.fc, self.fs, self.vs, self.sigma2)
 
+    def shape(self, negative: bool = False, rtol: float = 1e-4) -> str:
+        """Sign of one side's Stribeck term: ``"falling"`` (fs > fc, a stiction peak),
+        ``"rising"`` (fs < fc) or ``"none"`` (|fs − fc| <= ``rtol``·max(fs, fc))."""
+        fc, fs, _vs, _s2 = self.side(negative)
+        if abs(fs - fc) <= rtol * max(fs, fc):
+            return "none"
+        return "falling" if fs > fc else "rising"
+
     def steady_state(self, v: ArrayLike) -> FloatArray:
         """F_ss(v) = sign(v) g(v) + σ2 v for velocity ``v`` [m/s or rad/s]."""
         pos, neg = (StribeckSide(*self.side(negative)) for negative in (False, True))
         return steady_state_map(v, pos, neg, self.delta)
 
     def to_lugre(self, sigma0: float, sigma1: float) -> LuGreParams:
-        """Complete LuGre parameters with bristle stiffness ``sigma0`` and damping ``sigma1``."""
+        """Complete LuGre parameters with bristle stiffness ``sigma0`` and damping ``sigma1``.
+
+        LuGre (:class:`~smcdesign.friction.lugre.LuGreParams`) takes the classical falling
+        map only (fs >= fc): a rising map raises :class:`~smcdesign.errors.DataError`.
+        """
+        for negative, label in ((False, ""), (True, "_neg")):
+            fc, fs, _vs, _s2 = self.side(negative)
+            if fs < fc:
+                raise DataError(
+                    f"the static map's Stribeck term rises from rest (fs{label}={fs:.4g} < "
+                    f"fc{label}={fc:.4g}); the LuGre model here needs fs >= fc"
+                )
         return LuGreParams(
             sigma0=float(sigma0),
             sigma1=float(sigma1),
@@ -247,6 +268,13 @@ class StaticFrictionResult(FitResult):
         Whether the Huber loss was used.
     units : dict
         Unit labels of velocity and force.
+    support : dict or None
+        Data support of the fit (JSON ``fit.support``): per side (``map`` or
+        ``positive`` / ``negative``) the Stribeck ``shape``, ``vs_edge`` (``"low"``: vs on
+        the lowest value the data support, ``"high"``: on the fastest speed, ``""``:
+        inside), ``peak_speeds`` (distinct speeds seeing half the term or more),
+        ``vs_floor``, the slowest and fastest speed; ``delta`` ``"free"`` or ``"fixed"``;
+        ``excluded`` points at unresolved speeds and ``excluded_why``.
     bootstrap : dict or None
         With a bootstrap: ``resamples``, ``used``, ``discarded`` and the reasons
         (``failed``, ``grid_edge``, ``bound``, ``below_data``) and the ``spread`` measure
@@ -279,8 +307,10 @@ class StaticFrictionResult(FitResult):
         default_factory=lambda: {"velocity": "rad/s", "force": "N·m"}
     )
     bootstrap: Mapping[str, Any] | None = None
+    support: Mapping[str, Any] | None = None
 
     KIND = "static-friction-fit"
+    OUTPUT = "force"  # the measured output of the residuals (FitResult.quality)
 
     def interval(self, name: str, k: float = 3.0) -> tuple[float, float]:
         """``value ± k·stderr`` of a parameter (e.g. ``"fc"``, ``"vs_neg"``)."""
@@ -301,7 +331,12 @@ class StaticFrictionResult(FitResult):
             fc, fs, vs, s2 = p.side(True)
             out["params_negative"] = {"fc": fc, "fs": fs, "vs": vs, "sigma2": s2}
         out["stderr"] = {k: float(v) for k, v in self.stderr.items()}
+        out["stribeck"] = p.shape()
+        if p.asymmetric:
+            out["stribeck_negative"] = p.shape(negative=True)
         out["fit"] = {"rmse": self.rmse, "r2": self.r2, "n": self.n, "robust": self.robust}
+        if self.support is not None:
+            out["fit"]["support"] = dict(self.support)
         if self.bootstrap is not None:
             out["fit"]["bootstrap"] = dict(self.bootstrap)
         out.update(self._status_dict())
@@ -349,199 +384,6 @@ class StaticFrictionResult(FitResult):
         axr.grid(True, alpha=0.3)
         ax.set_title(f"static friction fit: RMSE {self.rmse:.3g}, R² {self.r2:.5f}, n={self.n}")
         return save_or_return(fig, path)
-
-
-# ---------------------------------------------------------------------------------------
-# one side: profile over vs of a constrained linear problem
-# ---------------------------------------------------------------------------------------
-class _SideProblem:
-    """Constrained LS / L1 / Huber fit in (Fc, Fs−Fc, σ2) for given vs, δ.
-
-    Data: ``a = |v| > 0``, ``y = sign(v) F`` (magnitudes); the constraints are
-    ``Fc, Fs − Fc, σ2 >= 0``. Columns are scaled to unit norm for conditioning and the
-    residuals are in units of ``scale`` (and of ``robust_scale`` inside the Huber loss):
-    objectives ``Σ r²``, ``Σ |r|`` or ``Σ huber(r / s, M)``.
-
-    Two solvers of the same convex problem:
-
-    * :meth:`profile` — numpy (the kernels of :mod:`~smcdesign.identification._robust_ls`),
-      used for the many evaluations of the vs (δ) search: plain LS exactly (3×3 normal
-      equations, or a QR reduction when they are ill-conditioned, then an exact
-      non-negative solve by support enumeration); Huber by a safeguarded Newton iteration on
-      its piecewise-quadratic model, falling back to iteratively reweighted least squares
-      steps (weights ``min(1, M / |r|)``, majorise-minimise), so the objective decreases
-      monotonically to the Huber optimum; L1 exactly as a linear programme (scipy/HiGHS) up
-      to ``_L1_LP_MAX_N`` points, above that by IRLS with weights ``1 / max(|r|, ε)`` (an
-      ε-smoothed L1; it only *locates* vs).
-    * :meth:`solve` — cvxpy, used for the final estimate at the selected vs.
-    """
-
-    def __init__(self, a: FloatArray, y: FloatArray, *, loss: str, huber_m: float,
-                 solver: str, scale: float, robust_scale: float = 1.0):
-        if loss not in ("ls", "l1", "huber"):  # pragma: no cover - internal
-            raise ValueError(f"unknown loss {loss!r}")
-        self.a = a
-        self.y = y
-        self.loss = loss
-        self.huber_m = huber_m
-        self.solver = solver
-        self.scale = scale
-        self.robust_scale = robust_scale
-        self._warm: FloatArray | None = None  # last (Fc, Fs−Fc, σ2) of profile(), data units
-
-    # -- shared pieces ------------------------------------------------------------------
-    def _design(self, vs: float, delta: float) -> tuple[FloatArray, FloatArray]:
-        e = stribeck(self.a, 0.0, 1.0, vs, delta)  # the Stribeck term's shape, exp(-|a/vs|^δ)
-        X = np.column_stack([np.ones_like(self.a), e, self.a])
-        norms = np.linalg.norm(X, axis=0)
-        norms[norms == 0] = 1.0
-        return X, norms
-
-    def _objective(self, r: FloatArray) -> float:
-        """Objective of residuals ``r`` in units of ``scale``."""
-        if self.loss == "l1":
-            return float(np.sum(np.abs(r)))
-        if self.loss == "huber":
-            return float(np.sum(_huber(r / self.robust_scale, self.huber_m)))
-        return float(np.sum(r**2))
-
-    # -- numpy: profile evaluations -----------------------------------------------------
-    def profile(self, vs: float, delta: float) -> tuple[float, FloatArray]:
-        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (numpy solver)."""
-        X, norms = self._design(vs, delta)
-        Xs = X / norms
-        ys = self.y / self.scale
-        th_lp = None
-        if self.loss == "l1" and self.a.size <= _L1_LP_MAX_N:
-            th_lp = _lad_lp(Xs, ys)
-        if self.loss == "ls":
-            th_s = _weighted_nnls(Xs, ys, None)
-        elif th_lp is not None:
-            th_s = th_lp
-        else:
-            th_s = self._irls(Xs, ys, norms)
-        th = np.maximum(th_s, 0.0) / norms * self.scale
-        self._warm = th
-        return self._objective((X @ th - self.y) / self.scale), th
-
-    def _irls(self, Xs: FloatArray, ys: FloatArray, norms: FloatArray) -> FloatArray:
-        if self._warm is not None:
-            th = self._warm * norms / self.scale
-        else:
-            th = _weighted_nnls(Xs, ys, None)
-        if self.loss == "huber":
-            # threshold in units of `scale`
-            return _huber_nnls(Xs, ys, th, self.huber_m * self.robust_scale)
-        return _smoothed_l1_nnls(Xs, ys, th)
-
-    # -- cvxpy: final solves --------------------------------------------------------------
-    def solve(self, vs: float, delta: float) -> tuple[float, FloatArray]:
-        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (cvxpy)."""
-        obj, th, _status = self.solve_status(vs, delta)
-        return obj, th
-
-    def solve_status(self, vs: float, delta: float) -> tuple[float, FloatArray, str]:
-        """:meth:`solve` and the cvxpy status (``"optimal"`` or ``"optimal_inaccurate"``).
-
-        The problem is built with constant data: it is solved once per fit stage, and
-        compiling a DPP version (``cp.Parameter`` design matrix) of the n-residual Huber
-        problem costs far more (seconds at n = 5000) than building it afresh (≈ 0.1 s).
-        Raises :class:`~smcdesign.errors.SolverError` (also a ``FloatingPointError``) for
-        any other status.
-        """
-        import cvxpy as cp
-
-        X, norms = self._design(vs, delta)
-        Xs = X / norms
-        ys = self.y / self.scale
-        theta = cp.Variable(3, nonneg=True)
-        if self.loss == "ls":
-            # reduced by QR to 3 residuals (same minimiser, objective differs by a constant)
-            q, r = np.linalg.qr(Xs)
-            obj = cp.sum_squares(r @ theta - q.T @ ys)
-        elif self.loss == "l1":
-            obj = cp.norm1(Xs @ theta - ys)
-        else:
-            rs = self.robust_scale
-            obj = cp.sum(cp.huber((Xs / rs) @ theta - ys / rs, self.huber_m))  # type: ignore[arg-type]
-        prob = cp.Problem(cp.Minimize(obj))
-        prob.solve(solver=self.solver)
-        if theta.value is None or prob.status not in _ACCEPTED_STATUS:
-            raise FitSolverError(
-                f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({prob.status})"
-            )
-        th = np.maximum(np.asarray(theta.value, float), 0.0) / norms * self.scale
-        return self._objective((X @ th - self.y) / self.scale), th, str(prob.status)
-
-
-@dataclass(frozen=True)
-class _SideFit:
-    fc: float
-    fs: float
-    vs: float
-    sigma2: float
-    objective: float
-    at_edge: bool
-    #: whether a constraint (Fc >= 0, Fs >= Fc, σ2 >= 0) is active at the optimum
-    at_bound: bool = False
-    #: cvxpy status of the final solve ("profile" for a numpy profile optimum)
-    status: str = "profile"
-
-
-def _side_fit(sp: _SideProblem, th: FloatArray, vs: float, obj: float,
-              at_edge: bool, status: str = "profile") -> _SideFit:
-    # a constraint is active when its term contributes < 1e-6 of the largest |force| (the
-    # solvers return tiny positive values rather than exact zeros)
-    contrib = np.abs(th) * np.array([1.0, 1.0, float(np.max(sp.a))])
-    return _SideFit(
-        fc=float(th[0]), fs=float(th[0] + th[1]), vs=vs, sigma2=float(th[2]),
-        objective=obj, at_edge=at_edge, at_bound=bool(np.any(contrib <= 1e-6 * sp.scale)),
-        status=status,
-    )
-
-
-def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
-    """Profile the (numpy) optimum over log vs: grid, then bounded refinement."""
-    lg = np.log(grid)
-    vals = np.array([sp.profile(float(v), delta)[0] for v in grid])
-    k = int(np.argmin(vals))
-    at_edge = k in (0, grid.size - 1)
-    lo = lg[max(k - 1, 0)]
-    hi = lg[min(k + 1, grid.size - 1)]
-    best_lv, best_val = lg[k], vals[k]
-    if hi > lo:
-        res = minimize_scalar(
-            lambda lv: sp.profile(float(np.exp(lv)), delta)[0],
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-5},
-        )
-        if res.fun <= best_val:
-            best_lv, best_val = float(res.x), float(res.fun)
-    vs = float(np.exp(best_lv))
-    obj, th = sp.profile(vs, delta)
-    return _side_fit(sp, th, vs, obj, at_edge)
-
-
-def _final_side(sp: _SideProblem, delta: float, sf: _SideFit) -> _SideFit:
-    """The cvxpy solve at the selected vs (the reported estimate)."""
-    obj, th, status = sp.solve_status(sf.vs, delta)
-    return _side_fit(sp, th, sf.vs, obj, sf.at_edge, status)
-
-
-def _side_jacobian(a: FloatArray, fc: float, fs: float, vs: float, s2: float,
-                   delta: float) -> tuple[FloatArray, FloatArray]:
-    """Model magnitude and its Jacobian w.r.t. (fc, fs, vs, sigma2, delta)."""
-    ratio = a / vs
-    pw = ratio**delta
-    e = np.exp(-pw)
-    model = fc + (fs - fc) * e + s2 * a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d_delta = -(fs - fc) * e * pw * np.where(ratio > 0, np.log(ratio), 0.0)
-    jac = np.column_stack(
-        [1.0 - e, e, (fs - fc) * e * pw * delta / vs, a, d_delta]
-    )
-    return model, jac
 
 
 @dataclass(frozen=True)
@@ -604,6 +446,22 @@ class StaticFrictionFit(Estimator):
         cvxpy solver name; default: the first installed of CLARABEL, ECOS, OSQP, SCS.
     units : mapping, optional
         Unit labels ``{"velocity": ..., "force": ...}`` for results (default rad/s, N·m).
+    stribeck : {"either", "falling", "rising"}
+        Sign of the Stribeck term on each side: ``"either"`` (default) fits the better of a
+        peak falling away from rest (Fs >= Fc) and a friction rising from rest (Fs < Fc),
+        independently per side; the others allow one shape only. The result's
+        :meth:`StaticFrictionParams.shape` (JSON ``"stribeck"``) says which was found.
+    velocity_resolution : float, optional
+        Resolution of the velocity data [m/s or rad/s] (e.g. one encoder count per
+        averaging window). Points slower than 10 resolutions are excluded (their speed is
+        known to worse than 10 %), and said. Independently, a few near-zero points cut off
+        from the rest by more than 1.5 decades of speed (fewer than a quarter of the side's
+        points) are excluded as unresolved.
+    min_peak_speeds : int
+        Data support of the Stribeck term: vs is searched only where at least this many
+        distinct speeds see half of the term's height or more (default 2). A fit whose vs
+        lands on that floor (or on the top of the grid) has a peak the data do not support
+        and is refused (see :mod:`~smcdesign.identification.sanity`).
 
     Attributes
     ----------
@@ -645,6 +503,9 @@ class StaticFrictionFit(Estimator):
         random_state: int | None = None,
         solver: str | None = None,
         units: Mapping[str, str] | None = None,
+        stribeck: str = "either",
+        velocity_resolution: float | None = None,
+        min_peak_speeds: int = 2,
     ) -> None:
         self.asymmetric = asymmetric
         self.robust = robust
@@ -659,6 +520,9 @@ class StaticFrictionFit(Estimator):
         self.random_state = random_state
         self.solver = solver
         self.units = units
+        self.stribeck = stribeck
+        self.velocity_resolution = velocity_resolution
+        self.min_peak_speeds = min_peak_speeds
 
     _signals = ("velocity", "force")
     _options = {
@@ -669,6 +533,9 @@ class StaticFrictionFit(Estimator):
         "grid_points": Integer(3),
         "min_points_per_side": Integer(4, note=" (4 parameters per side)"),
         "bootstrap": Integer(0),
+        "stribeck": Choice(STRIBECK_CHOICES),
+        "velocity_resolution": Real(optional=True, unit="m/s or rad/s"),
+        "min_peak_speeds": Integer(1),
     }
     _extra_fitted = {"bootstrap_info_": "bootstrap"}
 
@@ -724,17 +591,28 @@ class StaticFrictionFit(Estimator):
                         f"{data.where('velocity')}: fewer than 3 distinct {name} speeds"
                     )
 
-    def _grid(self, a: FloatArray) -> FloatArray:
+    def _grid(self, a: FloatArray, delta: float) -> FloatArray:
+        """Log grid of vs, starting no lower than the speeds ``a`` support it
+        (:func:`~smcdesign.identification._static_side.support_floor`)."""
+        floor = support_floor(a, delta, self.min_peak_speeds)
         if self.vs_guess is not None:
             c = math.log10(self.vs_guess)
-            return np.logspace(c - self.grid_decades, c + self.grid_decades, self.grid_points)
-        lo, hi = float(np.min(a)), float(np.max(a))
+            lo, hi = 10.0 ** (c - self.grid_decades), 10.0 ** (c + self.grid_decades)
+        else:
+            lo, hi = float(np.min(a)) / 3.0, float(np.max(a))
+        lo = max(lo, floor)
         if hi <= lo * 1.0001:
             hi = lo * 10.0
-        return np.geomspace(lo / 3.0, hi, self.grid_points)
+        return np.geomspace(lo, hi, self.grid_points)
 
-    def _fit_core(self, v: FloatArray, f: FloatArray, solver: str) -> _CoreFit:
-        """Point estimate of the map (see :class:`_CoreFit`)."""
+    def _fit_core(self, v: FloatArray, f: FloatArray, solver: str,
+                  support: list[FloatArray] | None = None) -> _CoreFit:
+        """Point estimate of the map (see :class:`_CoreFit`).
+
+        ``support``: per side the speeds that set the floor of the vs grid (default: the
+        data's own; a bootstrap passes those of the full data, so that its resamples search
+        the same vs range).
+        """
         if self.asymmetric:
             masks = [v > 0, v < 0]
         else:
@@ -753,13 +631,15 @@ class StaticFrictionFit(Estimator):
                 _m, a, y, scale = problems[k]
                 cache[(k, loss, rs)] = _SideProblem(
                     a, y, loss=loss, huber_m=self.huber_threshold, solver=solver,
-                    scale=scale, robust_scale=rs,
+                    scale=scale, robust_scale=rs, stribeck=self.stribeck,
                 )
             return cache[(k, loss, rs)]
 
         def side_fits(delta: float, loss: str, rscales: list[float]) -> list[_SideFit]:
             return [
-                _profile_side(side_problem(k, loss, rs), delta, self._grid(problems[k][1]))
+                _profile_side(side_problem(k, loss, rs), delta,
+                              self._grid(problems[k][1] if support is None else support[k],
+                                         delta))
                 for k, rs in enumerate(rscales)
             ]
 
@@ -833,23 +713,80 @@ class StaticFrictionFit(Estimator):
         sides = [(m, sf) for (m, *_), sf in zip(problems, fits, strict=True)]
         return _CoreFit(params, sides, delta, robust_scales, delta_edge[0], settled)
 
-    def _fit(self, data: MeasuredData) -> StaticFrictionResult:
+    def _resolved(self, data: MeasuredData) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+        """Rows at speeds the data resolve, and what was excluded and why.
+
+        Excluded per side: speeds below ``RESOLVED_STEPS × velocity_resolution`` (relative
+        error above 1/RESOLVED_STEPS), and a few near-zero points cut off from the others by
+        a wide gap in speed (:func:`~smcdesign.identification._static_side.
+        isolated_slow_cluster`).
+        """
         v = data["velocity"]
-        f = data["force"]
+        a = np.abs(v)
+        keep = np.ones(v.size, bool)
+        info: dict[str, Any] = {"excluded": 0}
+        res_floor = RESOLVED_STEPS * float(self.velocity_resolution or 0.0)
+        masks = ([("positive", v > 0), ("negative", v < 0)] if self.asymmetric
+                 else [("map", np.ones(v.size, bool))])
+        reasons = []
+        for label, m in masks:
+            gap = isolated_slow_cluster(a[m])
+            cut = max(res_floor, gap)
+            drop = m & (a < cut)
+            if not drop.any():
+                continue
+            keep &= ~drop
+            k = int(drop.sum())
+            why = (f"below {RESOLVED_STEPS} × the velocity resolution" if cut == res_floor
+                   else f"cut off by a gap of more than {ISOLATED_GAP_DECADES} decades in "
+                   "speed")
+            reasons.append(f"{label}: {k} point(s) with |v| < {cut:.4g} ({why})")
+        if reasons:
+            info["excluded"] = int((~keep).sum())
+            info["excluded_why"] = reasons
+            warn(f"static fit: {info['excluded']} point(s) at speeds the data do not resolve "
+                 f"are excluded ({'; '.join(reasons)}); velocity_resolution "
+                 "(CLI --velocity-resolution) sets the limit")
+            vk = v[keep]
+            for label, m in (("positive", vk > 0), ("negative", vk < 0)):
+                if np.unique(np.abs(vk[m])).size < MIN_SPEEDS_LEFT:
+                    raise FitError(
+                        f"static fit refused: after excluding {info['excluded']} point(s) at "
+                        f"unresolved speeds ({'; '.join(reasons)}), fewer than "
+                        f"{MIN_SPEEDS_LEFT} distinct {label} speeds remain"
+                    )
+        if self.velocity_resolution:
+            info["velocity_resolution"] = float(self.velocity_resolution)
+        return keep, info
+
+    def _support(self, v: FloatArray, core: _CoreFit) -> dict[str, Any]:
+        """Per side: the Stribeck shape, vs grid edge, speeds supporting the term, vs floor."""
+        out: dict[str, Any] = {}
+        labels = ["positive", "negative"] if self.asymmetric else ["map"]
+        for k, (label, (m, sf)) in enumerate(zip(labels, core.sides, strict=True)):
+            a = np.abs(v[m])
+            out[label] = {
+                "stribeck": core.params.shape(negative=k == 1),
+                "vs_edge": sf.edge,
+                "peak_speeds": peak_speeds(a, sf.vs, core.delta),
+                "vs_floor": support_floor(a, core.delta, self.min_peak_speeds),
+                "slowest_speed": float(np.min(a)),
+                "fastest_speed": float(np.max(a)),
+            }
+        out["min_peak_speeds"] = int(self.min_peak_speeds)
+        out["delta"] = "free" if self.fit_delta else "fixed"
+        out["delta_edge"] = bool(core.delta_at_edge)
+        out["stribeck_allowed"] = self.stribeck
+        return out
+
+    def _fit(self, data: MeasuredData) -> StaticFrictionResult:
+        keep, excluded = self._resolved(data)
+        v = data["velocity"][keep]
+        f = data["force"][keep]
         solver = pick_solver(self.solver)
         core = self._fit_core(v, f, solver)
         params, sides, delta = core.params, core.sides, core.delta
-        if core.delta_at_edge:
-            warn(
-                f"static fit: delta = {delta:.4g} is at the edge of its search grid "
-                "(0.5 … 4); the data may not resolve the Stribeck exponent (fix delta)"
-            )
-        for _m, sf in sides:
-            if sf.at_edge:
-                warn(
-                    f"static fit: vs = {sf.vs:.4g} is at the edge of the search grid; the data "
-                    "may not resolve the Stribeck velocity (give vs_guess or more low speeds)"
-                )
+        support = {**self._support(v, core), **excluded}
         model = params.steady_state(v)
         resid = f - model
         # Jacobian of the full nonlinear model, columns per side (+ shared delta)
@@ -907,6 +844,7 @@ class StaticFrictionFit(Estimator):
             robust=self.robust,
             units=dict(self.units or {"velocity": "rad/s", "force": "N·m"}),
             bootstrap=boot_info,
+            support=support,
             success=success,
             message=message,
             covariance=cov,
@@ -948,6 +886,7 @@ class StaticFrictionFit(Estimator):
         pairs_bootstrap`.
         """
         full_bound = [sf.at_bound for _m, sf in full.sides]
+        full_speeds = [np.abs(v[m]) for m, _sf in full.sides]
         full_edge = [sf.at_edge for _m, sf in full.sides]
         full_resolved = [sf.vs >= float(np.min(np.abs(v[m]))) for m, sf in full.sides]
 
@@ -957,7 +896,7 @@ class StaticFrictionFit(Estimator):
             if any(np.unique(np.abs(vb[m])).size < 4 for m in masks):
                 return "failed"
             try:
-                c = self._fit_core(vb, fb, solver)
+                c = self._fit_core(vb, fb, solver, full_speeds)
             except (FloatingPointError, ValueError, np.linalg.LinAlgError):
                 return "failed"
             if (c.delta_at_edge and not full.delta_at_edge) or any(
@@ -997,3 +936,7 @@ class StaticFrictionFit(Estimator):
         """Fitted steady-state friction at ``velocity``."""
         check_is_fitted(self, ("params_",))
         return self.params_.steady_state(velocity)
+
+    def _observed_and_predicted(self, data: MeasuredData) -> tuple[FloatArray, FloatArray]:
+        """Measured friction and the fitted map at the measured speeds (for compare())."""
+        return data["force"], self.predict(data["velocity"])

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smcdesign.errors import DataError
+from smcdesign.errors import DataError, FitError
 from smcdesign.friction import LuGreParams
 from smcdesign.identification import (
     IdentificationWarning,
@@ -105,7 +105,11 @@ def test_outliers_robust_loss_holds_plain_ls_does_not(sweep0):
     for i, factor in ((4, 1.40), (7, 0.65), (15, 1.50)):
         f[i] *= factor
     data = {"velocity": v, "force": f}
-    plain = StaticFrictionFit(asymmetric=True).fit(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # the outliers pull the plain fit's vs onto the support floor: it is refused unless
+        # forced (tests/identification/test_failures_static.py)
+        plain = StaticFrictionFit(asymmetric=True).fit(data, force=True)
     robust = StaticFrictionFit(asymmetric=True, robust=True).fit(data)
     err_r = _rel_errors(robust.params_)
     err_p = _rel_errors(plain.params_)
@@ -160,13 +164,17 @@ def test_zero_velocity_and_too_few_points_per_side():
         StaticFrictionFit(grid_points=2).fit({"velocity": [1.0] * 6, "force": [1.0] * 6})
 
 
-def test_unresolved_vs_warns():
+def test_unresolved_vs_is_refused_unless_forced():
+    # speeds 1 … 2 only: the Stribeck drop is not in the data, vs lands on a grid edge
     v = np.concatenate([-np.geomspace(1.0, 2.0, 6), np.geomspace(1.0, 2.0, 6)])
     f = np.sign(v) * 1.0 + 0.4 * v + np.random.default_rng(0).normal(0, 1e-3, v.size)
+    with pytest.raises(FitError, match=r"^static fit refused: map: .*vs = "):
+        StaticFrictionFit().fit({"velocity": v, "force": f})
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        StaticFrictionFit().fit({"velocity": v, "force": f})
+        fit = StaticFrictionFit().fit({"velocity": v, "force": f}, force=True)
     assert any(issubclass(w.category, IdentificationWarning) for w in rec)
+    assert fit.forced_ and "forced:" in fit.result_.message
 
 
 def test_result_json_roundtrip_and_plot(sweep0, tmp_path):
