@@ -19,6 +19,10 @@ the gain-table grid::
     sigma0 = 2.0e6
     ...
     [rig.instruments]              # quantization [m], noise_std [m], delay, u_max [V], seed
+    [rig.effects]                  # what the controller's model lacks, each 0 = off:
+                                   #   position_friction_amplitude [-], _period [m],
+                                   #   drift_amplitude [-], drift_period [s], payload_kg [kg],
+                                   #   amplifier_gain_error [-] (smcdesign.rig.effects)
     [nominal]                      # plant fields of the rig's kind that the controller is told,
     mass = 2.3                     #   or inertia = ... (rigid inertia, kg or kg·m²)
     [nominal.friction]             # the controller's friction model
@@ -30,7 +34,8 @@ the gain-table grid::
 default.toml``, the paper's rig), table by table — except that a file with its own
 ``[rig.plant]`` and no ``[nominal]`` tells the controller that plant (no hidden paper
 numbers), likewise ``[rig.friction]`` for ``[nominal.friction]``, gets an empty
-``[uncertainty]`` box (the default box is in the ball screw's torque units), and, without
+``[uncertainty]`` box (the default box is in the ball screw's torque units), no
+``[rig.effects]`` unless it gives its own (the default's are the paper rig's), and, without
 its own ``[controller]``, the default controller with velocity by first difference (the
 default Kalman tuning is in the ball screw's units too).
 
@@ -140,7 +145,8 @@ class Config:
     sample_time : float
         Control sample period [s].
     plant : PlantModel
-        The rig's ("true") plant with its friction.
+        The rig's ("true") plant: ``[rig.plant]`` with ``[rig.friction]`` and the
+        ``[rig.effects]`` applied (:meth:`smcdesign.rig.RigEffects.apply`).
     instruments : Instruments
         Measurement and actuation chain.
     nominal_plant : PlantModel
@@ -153,6 +159,12 @@ class Config:
         The effective tables (after fallback and translation), new schema.
     legacy : str or None
         ``"testbed"`` or ``"study"`` when the file used a former schema.
+    effects : RigEffects or None
+        The ``[rig.effects]`` (:class:`smcdesign.rig.RigEffects`; ``None`` only for a
+        Config built by hand: no effects).
+    base_plant : PlantModel or None
+        ``[rig.plant]`` with ``[rig.friction]``, before the effects (``None``: same as
+        :attr:`plant`).
     """
 
     source: str
@@ -167,6 +179,8 @@ class Config:
     reference: Reference
     tables: dict[str, Any] = field(repr=False)
     legacy: str | None = None
+    effects: Any = None
+    base_plant: PlantModel | None = field(default=None, repr=False)
 
     @property
     def friction(self) -> FrictionModel | None:
@@ -337,6 +351,9 @@ def _merge(user: Mapping[str, Any], default: Mapping[str, Any]) -> dict[str, Any
         out["rig"] = rig
     own_plant = isinstance(urig, Mapping) and "plant" in urig
     own_friction = isinstance(urig, Mapping) and "friction" in urig
+    if isinstance(urig, Mapping) and "effects" not in urig and "effects" in drig \
+            and not (own_plant or own_friction):
+        out["rig"]["effects"] = copy.deepcopy(drig["effects"])  # a rig of its own: none
     if "nominal" in user:
         nom = user["nominal"]
         if isinstance(nom, Mapping) and "friction" not in nom:
@@ -481,9 +498,16 @@ def _read(tables: Mapping[str, Any], legacy: str | None, source: str,
             f"{source}: duration = {duration!r} s at sample_time = {T!r} s is "
             f"{duration / T:.3g} samples; the limit of one run is {max_samples}"
         )
+    from smcdesign.rig.effects import RigEffects
+
     fr_true = _friction(source, "rig.friction", rig.get("friction"))
     plant_table = rig.get("plant")
-    plant = _plant(source, "rig.plant", plant_table, fr_true)
+    base_plant = _plant(source, "rig.plant", plant_table, fr_true)
+    effects = RigEffects.from_table(rig.sub("effects"))
+    try:
+        plant = effects.apply(base_plant)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: [rig.effects] {exc}") from None
     instruments = _instruments(rig.sub("instruments"), plant.u_max)
     rig.finish()
     nom_raw = top.get("nominal")
@@ -505,7 +529,8 @@ def _read(tables: Mapping[str, Any], legacy: str | None, source: str,
     return Config(
         source=source, name=name, duration=duration, seed=seed, sample_time=T, plant=plant,
         instruments=instruments, nominal_plant=nominal, controller=controller,
-        reference=reference, tables=dict(merged), legacy=legacy,
+        reference=reference, tables=dict(merged), legacy=legacy, effects=effects,
+        base_plant=base_plant,
     )
 
 

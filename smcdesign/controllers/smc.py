@@ -126,6 +126,17 @@ class SMCParams:
         DAC saturation [V] (> 0); the command is clipped to ±u_max.
     T : float
         Sample period [s] (> 0).
+    preset_integral : bool
+        Integral sliding mode: the integral state ∫e is preset so that S = 0 at the first
+        sample and at every sample where the reference jumps (``preset_jump``), i.e.
+        ∫e := −(ė + 2λe)/λ². The error then starts on the surface and follows eq. (18),
+        e0 (1 + λt) e^{−λt} for a step (ė0 = 0), without a reaching phase. Default off (the
+        paper's law: ∫e starts at 0).
+    preset_jump : float
+        Per-sample change of the reference [m] (measured position units) that counts as a
+        jump (> 0). Default 1e-7 m: 100 nm in one sample is 0.5 mm/s at 5 kHz, above every
+        smooth reference of the study (a 5 µm, 2 Hz sine changes by ≤ 13 nm per sample) and
+        a tenth of the paper's smallest step (1 µm).
     kalman : KalmanEstimator or None
         When given, θ and θ̇ come from this steady-state Kalman filter of the (nominal,
         frictionless) two-mass model, as in the paper (Section 2: θ, θ̇ are estimated, x1,
@@ -151,6 +162,8 @@ class SMCParams:
     u_max: float = 10.0
     T: float = 2e-4
     kalman: KalmanEstimator | None = None
+    preset_integral: bool = False
+    preset_jump: float = 1e-7
 
     def __post_init__(self) -> None:
         check_gain("lam", self.lam, "1/s")
@@ -164,6 +177,11 @@ class SMCParams:
         check_gain("T", self.T, "s")
         if self.K_max is not None:
             check_gain("K_max", self.K_max, "V")
+        if not isinstance(self.preset_integral, (bool, np.bool_)):
+            raise ValueError(f"preset_integral must be True or False, got "
+                             f"{self.preset_integral!r}")
+        object.__setattr__(self, "preset_integral", bool(self.preset_integral))
+        check_gain("preset_jump", self.preset_jump, "m")
         if self.gain not in ("fixed", "variable"):
             raise ValueError(f"gain must be 'fixed' or 'variable', got {self.gain!r}")
         if self.pairing not in ("causal", "literal"):
@@ -195,6 +213,11 @@ _HISTORY = (
     "um_prev",  # u_m at k-1 [N·m] (literal pairing)
     "f_prev",  # F̂ at k-1 [N·m]
 )
+#: States of the integral preset (appended last, only when ``preset_integral``).
+_PRESET_STATES = (
+    "r_prev",  # reference at k-1 [m]
+    "preset_armed",  # 1 until the first sample has preset the integral, then 0
+)
 
 
 def motion_front_end(params: SMCParams) -> MotionFrontEnd:
@@ -214,7 +237,8 @@ class SlidingModeController(DiscreteController):
 
     State vector: the front end's first state (``theta_prev``), ``omega_prev``, ``e_int``,
     the observer's states (``z_hat`` or ``z_hat_1..``), ``u1, u2, u3, um_prev, f_prev``, then
-    the front end's other states (``xhat_0..`` with the Kalman filter).
+    the front end's other states (``xhat_0..`` with the Kalman filter), then, with
+    ``preset_integral``, ``r_prev`` and ``preset_armed``.
 
     Logged signals per sample: ``S`` [N·m·s], ``K`` [V], ``F_hat`` [V], ``u_eq`` [V],
     ``e`` [m] (slide error), ``omega_hat`` [rad/s], ``u_m`` [V].
@@ -243,8 +267,10 @@ class SlidingModeController(DiscreteController):
         self._i_z = 1 + len(_LAW_STATES)
         self._i_hist = self._i_z + fo.nz
         self._i_tail = self._i_hist + len(_HISTORY)
+        self._i_preset = self._i_tail + fe.nx - 1
         self.state_names = (
             fe.state_names[:1] + _LAW_STATES + fo.state_names + _HISTORY + fe.state_names[1:]
+            + (_PRESET_STATES if params.preset_integral else ())
         )
         if name is None:
             if params.gain == "fixed":
@@ -254,11 +280,15 @@ class SlidingModeController(DiscreteController):
         self.name = name
 
     # ---- layout ---------------------------------------------------------------------------
-    def _place(self, x_fe: FloatArray, z: FloatArray) -> FloatArray:
+    def _place(self, x_fe: FloatArray, z: FloatArray, *, armed: bool = True,
+               r_prev: float = 0.0) -> FloatArray:
         x = np.zeros(self.nc)
         x[0] = x_fe[0]
         x[self._i_z : self._i_hist] = z
-        x[self._i_tail :] = x_fe[1:]
+        x[self._i_tail : self._i_preset] = x_fe[1:]
+        if self.params.preset_integral:
+            x[self._i_preset] = r_prev
+            x[self._i_preset + 1] = 1.0 if armed else 0.0  # armed: the next sample presets ∫e
         return x
 
     def initial_state(self, y0: float = 0.0) -> FloatArray:
@@ -271,7 +301,7 @@ class SlidingModeController(DiscreteController):
         """Rest with the velocity estimate at ``velocity`` [rad/s]: θ̂̇ of the Kalman filter,
         or θ_prev one sample behind so that the first difference gives ``velocity``."""
         return self._place(self.front_end.linearization_state(velocity),
-                           self.friction_observer.initial_state())
+                           self.friction_observer.initial_state(), armed=False)
 
     # ---- the law ------------------------------------------------------------------------
     def switching_gain_expr(self, acc: Any, f_hat: Any, history: Sequence[Any],
@@ -316,7 +346,7 @@ class SlidingModeController(DiscreteController):
         p = self.params
         T = p.T
         fe = self.front_end
-        x_fe = ca.vertcat(xc[0], xc[self._i_tail : self.nc])
+        x_fe = ca.vertcat(xc[0], xc[self._i_tail : self._i_preset])
         w_p, e_int = xc[1], xc[2]
         z_hat = xc[self._i_z : self._i_hist]
         history = [xc[self._i_hist + i] for i in range(len(_HISTORY))]
@@ -328,6 +358,10 @@ class SlidingModeController(DiscreteController):
         e = th_d - th
         e_dot = w_d - w
         e_int_n = e_int + T * e
+        if p.preset_integral:
+            r_prev, armed = xc[self._i_preset], xc[self._i_preset + 1]
+            jump = ca.logic_or(armed > 0.5, ca.fabs(ref[0] - r_prev) > p.preset_jump)
+            e_int_n = ca.if_else(jump, -(e_dot + 2 * p.lam * e) / p.lam**2, e_int_n)
         S = sliding_surface(e, e_dot, e_int_n, p.lam, p.j_hat)
         z_n, f_hat = self.friction_observer.step_expr(z_hat, w)
         u_eq = p.j_hat * a_d + f_hat + p.j_hat * (2 * p.lam * e_dot + p.lam**2 * e)
@@ -340,6 +374,8 @@ class SlidingModeController(DiscreteController):
         xn = ca.vertcat(x_fe_n[0], w, e_int_n, z_n, u_sat, u1, u2, u_m, f_hat)
         if fe.nx > 1:
             xn = ca.vertcat(xn, x_fe_n[1:])
+        if p.preset_integral:
+            xn = ca.vertcat(xn, ref[0], 0.0 * th)
         log = [S, K / p.k_u, f_hat / p.k_u, u_eq / p.k_u, e * p.lead, w, u_m / p.k_u]
         return xn, v, log
 
@@ -359,6 +395,8 @@ class SlidingModeController(DiscreteController):
             "T_s": p.T,
             "friction_feedforward": p.friction.to_dict() if p.friction else None,
             "state_estimator": "kalman" if p.kalman is not None else "first-difference",
+            "preset_integral": p.preset_integral,
+            "preset_jump_m": p.preset_jump if p.preset_integral else None,
         }
 
 
@@ -396,6 +434,8 @@ def _smc_builder(
             u_max=ctx.dac_limit,
             T=ctx.T,
             kalman=kf,
+            preset_integral=opts["preset_integral"],
+            preset_jump=opts["preset_jump"],
         )
         return SlidingModeController(params, name=opts["name"])
 
@@ -412,6 +452,12 @@ _COMMON_OPTIONS = (
     Option("disturbance_noise", "number", None, "input units per sample",
            "Kalman disturbance state, 0 = none (None: the context's)"),
     Option("name", "text", None, "", "controller name (None: the kind's)"),
+    Option("preset_integral", "bool", False, "",
+           "integral sliding mode: ∫e preset so that S = 0 at the start and at each reference "
+           "jump", nullable=False),
+    Option("preset_jump", "number", 1e-7, "m",
+           "per-sample reference change that counts as a jump (preset_integral)",
+           nullable=False),
 )
 
 #: Variable-gain SMC (eqs. 12–16), causal pairing by default.

@@ -13,6 +13,12 @@
 * **η** (:func:`choose_eta`): η ≥ |S(0)|/(K_u t_r) so that the reaching time |S(0)|/η is at
   most t_r for the initial surface value of the references, and η ≥ η_min (noise,
   quantization and sampling effects that the model does not bound).
+* **η and K from measured data** (:func:`gains_from_data`): from a logged run's command u and
+  model command u_m [V], d = u − u_m estimates J̃θ̈ + F̃ (eq. 13). The variable gain
+  K[k] = |d[k−1]| + η dominates |d[k]| when η covers the one-sample growth of |d|, so
+  η = the ``eta_quantile`` quantile of |d[k]| − |d[k−1]| (default 0.95: K[k] ≥ |d[k]| at
+  95 % of the samples), and the baseline's fixed K = mean of the variable gain these data
+  give, mean|d| + η (the paper's comparison).
 * **Boundary layer φ** (:func:`choose_phi`): the smallest candidate φ (largest layer gain
   K/(Ĵφ), strongest integral action) for which the linearised sampled-data loop
   (:func:`smcdesign.analysis.loops.discrete_loop`) is stable with gain and phase margins at
@@ -44,6 +50,8 @@ __all__ = [
     "choose_eta",
     "PhiChoice",
     "choose_phi",
+    "GainsFromData",
+    "gains_from_data",
     "with_inertia",
 ]
 
@@ -141,6 +149,139 @@ def choose_eta(
                          binding="reach_time")
     return EtaChoice(eta=eta_min, S0=s0, reach_time=reach_time, eta_min=eta_min,
                      binding="eta_min")
+
+
+@dataclass(frozen=True)
+class GainsFromData:
+    """η and the baseline's fixed K from a measured |u − u_m| distribution
+    (:func:`gains_from_data`).
+
+    Attributes
+    ----------
+    eta : float
+        Reaching margin η [V]: the ``eta_quantile`` quantile of the one-sample growth
+        |d[k]| − |d[k−1]| (at least ``eta_min``).
+    K : float
+        Fixed switching gain of the baseline [V]: mean|d| + η, the mean of the variable gain
+        K = |d| + η on these data.
+    mean_abs, median_abs, p95_abs, max_abs : float
+        Statistics of |d| = |u − u_m| [V].
+    eta_quantile : float
+        The quantile used [-].
+    coverage : float
+        Fraction of samples with |d[k−1]| + η ≥ |d[k]| [-] (≥ ``eta_quantile`` unless
+        ``eta_min`` or the floor at 0 binds).
+    n : int
+        Number of samples used.
+    binding : str
+        ``"quantile"``, ``"eta_min"``.
+    """
+
+    eta: float
+    K: float
+    mean_abs: float
+    median_abs: float
+    p95_abs: float
+    max_abs: float
+    eta_quantile: float
+    coverage: float
+    n: int
+    binding: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict."""
+        return dataclasses.asdict(self)
+
+
+def gains_from_data(u: Any, u_m: Any, *, eta_quantile: float = 0.95, eta_min: float = 0.0,
+                    start: int = 0) -> GainsFromData:
+    """η and the fixed K of the baseline from a measured |u − u_m| distribution.
+
+    The rule (module docstring): with d[k] = u[k] − u_m[k] [V], the estimate of J̃θ̈ + F̃
+    that the variable gain K[k] = |d[k−1]| + η uses (eqs. 13–16),
+
+    * η = max(``eta_min``, q-quantile of |d[k]| − |d[k−1]|), q = ``eta_quantile``: the
+      margin by which the one-sample-old gain must exceed the disturbance's growth, so that
+      K[k] ≥ |d[k]| at a fraction q of the samples (the reaching condition S Ṡ < 0 held
+      that often);
+    * K = mean(|d|) + η: the mean of the variable gain these data give, the fixed gain the
+      paper compares against.
+
+    Parameters
+    ----------
+    u, u_m : array_like
+        Command and model command u_m = (Ĵθ̈ + F̂)/K̂_u [V], one value per sample, the pairs
+        as the controller forms them (e.g. ``v_cmd`` and ``u_m`` of a logged run with the
+        causal pairing, or a drive's own log).
+    eta_quantile : float
+        q in (0, 1).
+    eta_min : float
+        Floor of η [V] (>= 0).
+    start : int
+        Samples to skip at the start (initial transient), >= 0.
+
+    Returns
+    -------
+    GainsFromData
+
+    Raises
+    ------
+    DataError
+        ``u`` or ``u_m`` not 1-D, of different lengths, non-finite (naming the field and the
+        first bad index), or fewer than 10 samples after ``start``; bad ``eta_quantile``,
+        ``eta_min`` or ``start``.
+
+    Examples
+    --------
+    A constant 50 mV model error never grows, so η = 0 and K = 50 mV; one that alternates
+    between 0 and 0.1 V grows by 0.1 V at every other sample:
+
+    >>> g = gains_from_data([0.05] * 20, [0.0] * 20)
+    >>> round(g.eta, 12), round(g.K, 12)
+    (0.0, 0.05)
+    >>> g = gains_from_data([0.0, 0.1] * 10, [0.0] * 20, eta_quantile=0.5)
+    >>> round(g.eta, 12), round(g.K, 12)
+    (0.1, 0.15)
+    """
+    from smcdesign.errors import DataError
+
+    arrays = {}
+    for name, val in (("u", u), ("u_m", u_m)):
+        try:
+            a = np.asarray(val, dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"{name} must be an array of numbers [V], got {val!r}") from None
+        if a.ndim != 1:
+            raise DataError(f"{name} must be 1-D (one value per sample), got shape {a.shape}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise DataError(f"{name}[{bad[0]}] is not finite ({a[bad[0]]!r}) [V]")
+        arrays[name] = a
+    if arrays["u"].size != arrays["u_m"].size:
+        raise DataError(f"u and u_m must have the same length, got {arrays['u'].size} and "
+                        f"{arrays['u_m'].size} samples")
+    if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or start < 0:
+        raise DataError(f"start must be an integer >= 0 [samples], got {start!r}")
+    if isinstance(eta_quantile, bool) or not isinstance(eta_quantile, (int, float)) \
+            or not 0.0 < float(eta_quantile) < 1.0:
+        raise DataError(f"eta_quantile must be in (0, 1) [-], got {eta_quantile!r}")
+    if isinstance(eta_min, bool) or not isinstance(eta_min, (int, float)) \
+            or not math.isfinite(eta_min) or eta_min < 0:
+        raise DataError(f"eta_min must be a finite number >= 0 [V], got {eta_min!r}")
+    d = np.abs(arrays["u"] - arrays["u_m"])[int(start):]
+    if d.size < 10:
+        raise DataError(f"gains_from_data needs at least 10 samples after start = {start}, "
+                        f"got {d.size}")
+    growth = d[1:] - d[:-1]
+    q_eta = max(0.0, float(np.quantile(growth, float(eta_quantile))))
+    eta = max(float(eta_min), q_eta)
+    binding = "quantile" if q_eta >= float(eta_min) else "eta_min"
+    return GainsFromData(
+        eta=eta, K=float(np.mean(d)) + eta, mean_abs=float(np.mean(d)),
+        median_abs=float(np.median(d)), p95_abs=float(np.quantile(d, 0.95)),
+        max_abs=float(np.max(d)), eta_quantile=float(eta_quantile),
+        coverage=float(np.mean(d[:-1] + eta >= d[1:])), n=int(d.size), binding=binding,
+    )
 
 
 @dataclass(frozen=True)

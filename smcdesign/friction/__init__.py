@@ -87,8 +87,14 @@ def friction_from_dict(data: Mapping[str, Any]) -> FrictionModel:
         raise ValueError(
             f"unknown friction model {name!r}; known models: {', '.join(sorted(MODELS))}"
         )
+    modulation = d.pop("modulation", None)
     cls = MODELS[name]
-    return cls(cls.params_type.from_dict(d))  # type: ignore[attr-defined]
+    model = cls(cls.params_type.from_dict(d))  # type: ignore[attr-defined]
+    if modulation is not None:  # a ModulatedFriction's to_dict (friction/modulated.py)
+        from smcdesign.friction.modulated import Modulation, modulate
+
+        return modulate(model, Modulation.from_dict(modulation))
+    return model
 
 
 def as_friction_model(friction: Any) -> FrictionModel:

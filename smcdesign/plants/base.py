@@ -398,6 +398,9 @@ def compose(
     if fm is None:
         dzf: Any = ca.SX.zeros(0, 1)
         fr: Any = ca.SX(0.0)
+    elif getattr(fm, "uses_position", False):  # position-dependent friction (modulated.py)
+        rhs_at: Any = fm.rhs  # ModulatedFriction.rhs(z, v, position)
+        dzf, fr = rhs_at(x[nm:], w, position=xm[drive_position])
     else:
         dzf, fr = fm.rhs(x[nm:], w)
     dx = ca.vertcat(mech_rhs(xm, u, fr), dzf)

@@ -1,5 +1,6 @@
 """The virtual rig: testbed, virtual experiments, identification on the rig."""
 
+from smcdesign.rig.effects import EFFECT_FIELDS, RigEffects, residual_disturbance
 from smcdesign.rig.experiments import (
     HENE_LAMBDA_512,
     Instrument,
@@ -22,6 +23,9 @@ from smcdesign.rig.testbed import (
 )
 
 __all__ = [
+    "RigEffects",
+    "EFFECT_FIELDS",
+    "residual_disturbance",
     "Rig",
     "Testbed",
     "ControllerDesign",

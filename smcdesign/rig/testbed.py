@@ -2,7 +2,9 @@
 
 The values live in one config file, ``smcdesign/data/default.toml`` (each with a one-line
 reason). :class:`Testbed` loads it, builds the true two-mass plant with direction-biased LuGre
-friction, and builds controllers from *nominal or identified* values, never from the truth.
+friction and the rig's unmodelled effects (:class:`~smcdesign.rig.effects.RigEffects`:
+friction varying along the screw and drifting, a payload, an amplifier gain error), and
+builds controllers from *nominal or identified* values, never from the truth.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from smcdesign.controllers.registry import ControllerContext, build_controller
 from smcdesign.errors import ConfigError
 from smcdesign.friction.lugre import LuGreParams
 from smcdesign.plants.ballscrew import BallScrewParams, PlantModel, two_mass_model
+from smcdesign.rig.effects import RigEffects
 from smcdesign.sim import SimResult, Simulator
 from smcdesign.sim.closedloop import ClosedLoop, Instruments
 
@@ -84,9 +87,11 @@ class Testbed:
     Attributes
     ----------
     mech : BallScrewParams
-        True mechanics.
+        True mechanics as ``[rig.plant]`` gives them (before the effects' payload and gain
+        error; :attr:`true_inertia`, :attr:`true_k_u` include them).
     friction : LuGreParams
-        True (direction-biased) friction, torque units.
+        True (direction-biased) friction law, torque units (before the effects' position and
+        drift modulation: its steady-state map is the travel and time mean).
     instruments : Instruments
         Interferometer, noise, delay, DAC.
     T : float
@@ -99,6 +104,9 @@ class Testbed:
         Nominal friction given to controllers (replaced by identified values when run).
     design : ControllerDesign
         λ, η, φ and Kalman tuning.
+    effects : RigEffects
+        What the rig has and the nominal model lacks (``[rig.effects]``); applied by
+        :meth:`true_plant`.
     """
 
     mech: BallScrewParams
@@ -109,6 +117,7 @@ class Testbed:
     k_u_hat: float
     friction_hat: LuGreParams
     design: ControllerDesign
+    effects: RigEffects = dataclasses.field(default_factory=RigEffects.off)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> Testbed:
@@ -150,15 +159,28 @@ class Testbed:
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{src}: [controller] {exc}") from None
         nominal = config.nominal_plant
-        return cls(mech=mech, friction=config.plant.friction.params,
+        base = config.base_plant or config.plant
+        mech = base.mech
+        effects = config.effects if config.effects is not None else RigEffects.off()
+        return cls(mech=mech, friction=base.friction.params, effects=effects,
                    instruments=config.instruments, T=config.sample_time,
                    j_hat=nominal.rigid_inertia, k_u_hat=nominal.actuator_gain,
                    friction_hat=nominal.friction.params, design=des)
 
     # plants --------------------------------------------------------------------------------
     def true_plant(self) -> PlantModel:
-        """The true two-mass plant with the true friction."""
-        return two_mass_model(self.mech, self.friction)
+        """The true two-mass plant with the true friction and the rig's effects."""
+        return self.effects.apply(two_mass_model(self.mech, self.friction))
+
+    @property
+    def true_inertia(self) -> float:
+        """Rigid-body inertia of the true plant, payload included [kg·m²]."""
+        return self.mech.inertia + self.effects.payload_kg * self.mech.lead**2
+
+    @property
+    def true_k_u(self) -> float:
+        """True amplifier gain K_u (1 + amplifier_gain_error) [N·m/V]."""
+        return self.mech.k_u * (1.0 + self.effects.amplifier_gain_error)
 
     def nominal_mech(self) -> BallScrewParams:
         """Table-1 mechanics with the nominal inertia (what the designer believes)."""
@@ -190,18 +212,21 @@ class Testbed:
             eta: float | None = None, phi: float | None = None, lam: float | None = None,
             kalman: bool = True, K_max: float | None = None,
             disturbance_noise: float | None = None,
-            name: str | None = None) -> SlidingModeController:
+            name: str | None = None, preset_integral: bool = False,
+            preset_jump: float | None = None) -> SlidingModeController:
         """A sliding mode controller built by the registry from nominal values and the design.
 
         ``gain="variable"`` is kind ``vgsmc``, ``"fixed"`` kind ``smc``. ``disturbance_noise``
         [N·m per sample] overrides the design's Kalman disturbance state (0 = none: the
-        filter treats the friction error as white process noise).
+        filter treats the friction error as white process noise). ``preset_integral``: S = 0
+        at the start and at each reference jump (more than ``preset_jump`` [m] in a sample).
         """
         if gain not in ("variable", "fixed"):
             raise ValueError(f"gain must be 'variable' or 'fixed', got {gain!r}")
-        opts: dict[str, Any] = {"kalman": kalman}
+        opts: dict[str, Any] = {"kalman": kalman, "preset_integral": preset_integral}
         for key, val in (("eta", eta), ("phi", phi), ("lam", lam),
-                         ("disturbance_noise", disturbance_noise), ("name", name)):
+                         ("disturbance_noise", disturbance_noise), ("name", name),
+                         ("preset_jump", preset_jump)):
             if val is not None:
                 opts[key] = val
         if gain == "variable":
@@ -237,8 +262,8 @@ class Testbed:
     def open_loop(self, volts: Any) -> SimResult:
         """Open-loop response to a sampled command voltage sequence [V] (held per sample)."""
         v = np.clip(np.asarray(volts, float), -self.instruments.u_max, self.instruments.u_max)
-        sim = Simulator(self.true_plant(), self.T)
-        res = sim.simulate(self.mech.k_u * v)
+        plant = self.true_plant()
+        res = Simulator(plant, self.T).simulate(plant.actuator_gain * v)
         res.signals["v_cmd"] = v
         return res
 
@@ -275,6 +300,11 @@ class Rig:
             raise TypeError(f"config must be a Config, got {type(config).__name__}")
         self.config = config
         self.plant: PlantModel = config.plant
+        #: The rig's unmodelled effects (``[rig.effects]``), already in :attr:`plant`.
+        self.effects: RigEffects = (config.effects if config.effects is not None
+                                    else RigEffects.off())
+        #: ``[rig.plant]`` with ``[rig.friction]``, before the effects.
+        self.base_plant: PlantModel = config.base_plant or config.plant
         self.nominal_plant: PlantModel = config.nominal_plant
         self.instruments: Instruments = config.instruments
         self.T: float = config.sample_time

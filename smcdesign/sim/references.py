@@ -240,21 +240,34 @@ class Reference(ABC):
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Step(Reference):
-    """Ideal step ``r(t) = initial + amplitude * H(t - t0)``.
+    """Step ``r(t) = initial + amplitude * H(t - t0)``, ideal or shaped.
 
-    The step is right-continuous: ``r(t0) = initial + amplitude``.  It is discontinuous, so its
-    derivatives (Dirac impulses at ``t0``) are not representable; ``r_dot`` and ``r_ddot`` are
-    returned as zero everywhere.  Use ``SCurve`` when a feed-forward needs consistent
-    derivatives.
+    **Ideal** (``rise_time = 0``, the default): right-continuous, ``r(t0) = initial +
+    amplitude``. It is discontinuous, so its derivatives (Dirac impulses at ``t0``) are not
+    representable; ``r_dot`` and ``r_ddot`` are returned as zero everywhere.
+
+    **Shaped** (``rise_time > 0``): the command rises along the quintic
+    ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``, ``τ = (t − t0)/rise_time`` clipped to [0, 1] (the
+    :class:`SCurve` of order 5 with ``duration = rise_time``): position, velocity and
+    acceleration are continuous (C2), with analytic derivatives, the full step reached at
+    ``t0 + rise_time`` and a peak velocity ``15/8 · amplitude / rise_time``.
 
     Parameters
     ----------
     amplitude : float
         Step size in m (may be negative). Must be finite.
     t0 : float, default 0.0
-        Step instant in s. Must be finite.
+        Step instant (start of the rise) in s. Must be finite.
     initial : float, default 0.0
         Position before the step in m. Must be finite.
+    rise_time : float, default 0.0
+        Time from 0 % to 100 % of the step in s (>= 0); 0 = ideal step.
+
+    Examples
+    --------
+    >>> r, rd, rdd = Step(1e-6, t0=0.1, rise_time=0.02).evaluate([0.1, 0.11, 0.12])
+    >>> [round(x * 1e6, 6) for x in r]
+    [0.0, 0.5, 1.0]
     """
 
     kind: ClassVar[str] = "step"
@@ -262,6 +275,7 @@ class Step(Reference):
     amplitude: float
     t0: float = 0.0
     initial: float = 0.0
+    rise_time: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -269,8 +283,15 @@ class Step(Reference):
         )
         object.__setattr__(self, "t0", _finite_real("Step", "t0", self.t0, "s"))
         object.__setattr__(self, "initial", _finite_real("Step", "initial", self.initial, "m"))
+        rt = _finite_real("Step", "rise_time", self.rise_time, "s")
+        if rt < 0:
+            raise ValueError(f"Step.rise_time must be >= 0 [s] (0 = ideal step), got {rt!r}")
+        object.__setattr__(self, "rise_time", rt)
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        if self.rise_time > 0:
+            return SCurve(self.amplitude, self.rise_time, t0=self.t0, initial=self.initial,
+                          order=5)._evaluate(t)
         r = np.where(t >= self.t0, self.initial + self.amplitude, self.initial)
         zero = np.zeros_like(t)
         return r, zero, zero.copy()

@@ -45,7 +45,13 @@ BIASED = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, v
 
 @pytest.fixture(scope="module")
 def tb() -> tbmod.Testbed:
-    return tbmod.Testbed.load()
+    """The bundled rig's plant and friction law without its [rig.effects]: these tests check
+    the controllers' mechanics against the friction error alone (the effects are tested in
+    tests/rig/test_effects.py; how the controllers fare on the realistic rig is the
+    study's)."""
+    from smcdesign.rig import RigEffects
+
+    return dataclasses.replace(tbmod.Testbed.load(), effects=RigEffects.off())
 
 
 def _params(**kw) -> SMCParams:

@@ -4,6 +4,7 @@ configuration errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -22,6 +23,15 @@ T_RAMP, T_HOLD = 2.0, 0.5  # slow ramp (see _ramp_hold), then hold [s]
 @pytest.fixture(scope="module")
 def tb() -> tbmod.Testbed:
     return tbmod.Testbed.load()
+
+
+@pytest.fixture(scope="module")
+def tb0(tb) -> tbmod.Testbed:
+    """The bundled rig without its [rig.effects]: the friction law's own calibration (the
+    effects are tested in test_effects.py)."""
+    from smcdesign.rig import RigEffects
+
+    return dataclasses.replace(tb, effects=RigEffects.off())
 
 
 @pytest.fixture(scope="module")
@@ -44,10 +54,14 @@ def test_bundled_config_loads(tb, cfg):
     assert tb.j_hat == pytest.approx(cfg["nominal"]["inertia"], rel=1e-15)
 
 
-def test_former_testbed_file_still_loads_the_same_rig(tb):
-    """tests/data/legacy_testbed.toml is the former bundled testbed.toml (same numbers)."""
+def test_former_testbed_file_still_loads_the_same_rig(tb0):
+    """tests/data/legacy_testbed.toml is the former bundled testbed.toml (same numbers, but
+    the Gaussian Stribeck curve, δ = 2 with vs = 0.02, and no [rig.effects]: a file with its
+    own plant)."""
     old = tbmod.Testbed.load(Path(__file__).resolve().parents[1] / "data" / "legacy_testbed.toml")
-    assert old == tb
+    assert old.effects.is_off
+    assert old == dataclasses.replace(tb0, friction=dataclasses.replace(tb0.friction, delta=2.0,
+                                                                        vs=0.02))
 
 
 def test_nominal_mechanics_have_the_nominal_inertia(tb):
@@ -55,7 +69,9 @@ def test_nominal_mechanics_have_the_nominal_inertia(tb):
     assert nm.inertia == pytest.approx(tb.j_hat, rel=1e-12)
     assert nm.k_u == tb.k_u_hat
     assert tb.true_plant().name == "two_mass"
-    assert tb.true_plant().friction.params == tb.friction
+    assert tb.true_plant().friction.params == tb.friction  # the base law (modulated)
+    assert tb.true_plant().actuator_gain == pytest.approx(tb.true_k_u, rel=1e-15)
+    assert tb.true_plant().rigid_inertia == pytest.approx(tb.true_inertia, rel=1e-15)
     assert tb.nominal_plant().friction.params == tb.friction_hat
 
 
@@ -96,12 +112,13 @@ def _ramp_hold(tb, volts: float, t_ramp: float, t_hold: float, t_down: float = 0
                            np.linspace(volts, 0.0, n[2]), np.zeros(n[3])])
 
 
-def test_100mV_step_is_a_spring_like_sub_micrometre_displacement(tb):
+def test_100mV_step_is_a_spring_like_sub_micrometre_displacement(tb0):
     """Fig. 3: 100 mV for 0.5 s then 0 V for 0.5 s. The slide moves forward by less than a
-    micrometre (measured 0.44 µm; presliding: 0.01 N·m against σ0 = 30 N·m/rad is
-    3.3e-4 rad = 0.27 µm of spring deflection, more with the LuGre creep and the 25 %
-    overshoot of the ζ ≈ 0.4 presliding mode), comes to rest (speed < 1e-3 µm/s, measured
-    1e-10), and springs back part of the way when the input is removed (measured 50 %)."""
+    micrometre (the linear spring 0.01 N·m / σ0 = 3.3e-4 rad is 0.27 µm; the LuGre creep
+    (1 − σ0z/g) adds to it and the slide rings through its lightly damped flexure mode; the
+    numbers of the config comment are checked in test_effects.py), comes to rest (speed
+    < 1e-3 µm/s), and springs back part of the way when the input is removed."""
+    tb = tb0
     n = int(round(0.5 / tb.T))
     res = tb.open_loop(np.concatenate([np.full(n, 0.1), np.zeros(n)]))
     x, v2 = res.slide_position, res.state("v2")
@@ -112,7 +129,7 @@ def test_100mV_step_is_a_spring_like_sub_micrometre_displacement(tb):
     assert x[-1] > 0.0  # LuGre presliding is hysteretic: some displacement remains
 
 
-def test_quasi_static_100mV_matches_lugre_presliding_closed_form(tb):
+def test_quasi_static_100mV_matches_lugre_presliding_closed_form(tb0):
     """A 0.5 s ramp to 100 mV, 0.5 s hold, 0.5 s ramp down, 0.5 s rest: slow against the
     105 Hz presliding mode and with creep speeds << vs, so g(v) ≈ Fs and the LuGre bristle
     law ż = θ̇(1 − σ0z/Fs) integrates in closed form. At rest the nut and flexure carry no
@@ -124,6 +141,7 @@ def test_quasi_static_100mV_matches_lugre_presliding_closed_form(tb):
     Tolerances 2 % and 5 %: the neglected σ1ż + σ2v and Stribeck drop at the creep speed
     (~1e-3 rad/s = 0.05 vs) are O(1e-3) (measured 0.2 % and 0.7 %). It returns mostly:
     (x_hold − x_end)/x_hold = 74 % predicted."""
+    tb = tb0
     volts = _ramp_hold(tb, 0.1, 0.5, 0.5, 0.5, 0.5)
     res = tb.open_loop(volts)
     n_hold = int(round(1.0 / tb.T))
@@ -145,12 +163,13 @@ def test_half_volt_step_slides(tb):
 
 
 @pytest.fixture(scope="module")
-def ramps(tb):
-    """Slow ramps (2 s) to ±0.35 V, then 0.5 s hold."""
+def ramps(tb0):
+    """Slow ramps (2 s) to ±0.35 V, then 0.5 s hold (the friction law without the effects)."""
+    tb = tb0
     return {s: tb.open_loop(_ramp_hold(tb, s * 0.35, T_RAMP, T_HOLD)) for s in (1, -1)}
 
 
-def test_direction_bias_negative_slides_positive_sticks(tb, ramps):
+def test_direction_bias_negative_slides_positive_sticks(tb0, ramps):
     """Fig. 2's direction bias: between the thresholds (0.28 V negative, 0.40 V positive),
     0.35 V slides backwards but sticks forwards.
 
@@ -161,6 +180,7 @@ def test_direction_bias_negative_slides_positive_sticks(tb, ramps):
     Forward: the LuGre creep displacement l_p(Fs/σ0)(−ln(1 − u/Fs)) = 2.2 µm, bound 3 µm,
     and the slide is at rest (< 1e-3 µm/s). Backward: > 100 µm, still moving > 100 µm/s."""
     pos, neg = ramps[1], ramps[-1]
+    tb = tb0
     fr = tb.friction
     x_creep = tb.mech.lead * fr.fs / fr.sigma0 * -math.log(1 - 0.35 * tb.mech.k_u / fr.fs)
     assert x_creep < 3e-6
@@ -174,7 +194,7 @@ def test_direction_bias_negative_slides_positive_sticks(tb, ramps):
 def test_open_loop_clips_to_dac_range(tb):
     res = tb.open_loop(np.full(50, 50.0))
     np.testing.assert_array_equal(res.signals["v_cmd"], tb.instruments.u_max)
-    np.testing.assert_allclose(res.u, tb.mech.k_u * tb.instruments.u_max)
+    np.testing.assert_allclose(res.u, tb.true_k_u * tb.instruments.u_max)
 
 
 # --------------------------------------------------------------------------------------------

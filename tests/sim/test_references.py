@@ -74,6 +74,43 @@ def test_step_values_and_zero_derivatives() -> None:
     np.testing.assert_array_equal(ref(t), r)
 
 
+def test_shaped_step_closed_form_and_c2() -> None:
+    """rise_time > 0: the quintic 10τ³ − 15τ⁴ + 6τ⁵ written out here, independently; C2 at
+    both ends (value, slope and curvature continuous), the step reached at t0 + rise_time."""
+    a, t0, tr, x0 = 2e-6, 0.1, 0.02, -1e-6
+    ref = Step(a, t0=t0, initial=x0, rise_time=tr)
+    t = np.linspace(0.0, 0.2, 2001)
+    r, rd, rdd = ref.evaluate(t)
+    tau = np.clip((t - t0) / tr, 0.0, 1.0)
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    ds = 30 * tau**2 - 60 * tau**3 + 30 * tau**4
+    dds = 60 * tau - 180 * tau**2 + 120 * tau**3
+    # rounding only: a few ulp of the largest term of each polynomial (|coefficients| <= 360)
+    np.testing.assert_allclose(r, x0 + a * s, rtol=0, atol=1e3 * EPS * abs(a))
+    np.testing.assert_allclose(rd, a * ds / tr, rtol=0, atol=1e3 * EPS * abs(a) / tr)
+    np.testing.assert_allclose(rdd, a * dds / tr**2, rtol=0, atol=1e3 * EPS * abs(a) / tr**2)
+    # C2 at the ends: velocity and acceleration vanish before t0 and after t0 + rise_time
+    assert np.all(rd[t <= t0] == 0) and np.all(rdd[t <= t0] == 0)
+    assert np.all(rd[t >= t0 + tr] == 0) and np.all(rdd[t >= t0 + tr] == 0)
+    assert r[-1] == x0 + a
+    # peak velocity 15/8 a / rise_time (s' max at τ = 1/2); grid hits τ = 1/2 exactly
+    assert float(np.max(rd)) == pytest.approx(15 / 8 * a / tr, rel=1e-12)
+
+
+def test_shaped_step_rise_time_zero_is_the_ideal_step_and_validated() -> None:
+    t = np.linspace(-1.0, 1.0, 101)
+    for got, want in zip(Step(1e-6, t0=0.2, rise_time=0.0).evaluate(t),
+                         Step(1e-6, t0=0.2).evaluate(t), strict=True):
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match=r"rise_time.*>= 0"):
+        Step(1e-6, rise_time=-0.01)
+    with pytest.raises(ValueError, match=r"Step\.rise_time.*finite"):
+        Step(1e-6, rise_time=math.nan)
+    ref = reference_from_dict({"kind": "step", "amplitude": 1e-6, "rise_time": 0.01})
+    assert isinstance(ref, Step) and ref.rise_time == 0.01
+    assert Step.from_dict(ref.to_dict()) == ref
+
+
 # --------------------------------------------------------------------------------------------
 # Sine
 # --------------------------------------------------------------------------------------------
