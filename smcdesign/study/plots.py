@@ -5,6 +5,11 @@ velocities in m/s or rad/s; commands in V), returns a ``Figure`` and labels its 
 units chosen from the data: :func:`si_scale` picks the SI prefix that puts the plotted
 numbers between ~0.1 and ~1000 (a 1 µm sine in µm, its error in nm). Titles that name a
 test are built from the data too (:func:`describe_sine`, :func:`describe_step`).
+
+Figures are cheap to render: long traces are decimated to what the pixels show
+(:func:`decimate`: the min and max of each pixel column, in time order, so every peak and
+the switching band's envelope survive), and the margins are fixed in inches instead of
+solved by constrained layout.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ __all__ = [
     "gain_figure",
     "step_figure",
     "comparison_figure",
+    "regime_figure",
+    "decimate",
 ]
 
 #: File formats the study's figures can be written in (``run_study(fig_format=...)``).
@@ -114,12 +121,60 @@ def describe_step(r: ArrayLike, unit: str = "m") -> str:
     return f"{_fmt_quantity(size, unit)} step"
 
 
-def _fig(nrows: int = 1, height: float = 3.2) -> tuple[Any, Any]:
+#: Width of every figure [in] and the number of min/max buckets a trace is decimated to
+#: (≥ the axes' width in pixels at the study's 110 dpi: 6.4 in × 110 ≈ 700 px).
+FIG_WIDTH = 6.4
+DECIMATE_BUCKETS = 800
+#: Fixed margins [in]: left (y label and ticks), right, top (title), bottom (x label), gap.
+_MARGINS = (0.85, 0.15, 0.4, 0.5, 0.45)
+
+
+def decimate(t: ArrayLike, x: ArrayLike, buckets: int = DECIMATE_BUCKETS
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Min/max decimation of a trace: at most ``2 × buckets`` of its samples.
+
+    Each of ``buckets`` equal runs of samples keeps its minimum and its maximum sample (in
+    time order, with their own times), so a line drawn over ``buckets`` pixel columns looks
+    the same as the full trace: every peak and the envelope of a switching band survive.
+    Traces of at most ``2 × buckets`` samples are returned unchanged.
+
+    Examples
+    --------
+    >>> t = np.arange(10_000) * 2e-4
+    >>> x = np.sin(2 * np.pi * 2 * t) + 0.01 * (-1.0) ** np.arange(t.size)
+    >>> td, xd = decimate(t, x, 500)
+    >>> td.size, bool(xd.max() == x.max()), bool(xd.min() == x.min())
+    (1000, True, True)
+    """
+    tt = np.asarray(t, dtype=float)
+    xx = np.asarray(x, dtype=float)
+    n = tt.size
+    if n <= 2 * buckets:
+        return tt, xx
+    m = -(-n // buckets)  # samples per bucket (the last one padded with its last sample)
+    rows = -(-n // m)
+    pad = np.concatenate([xx, np.full(rows * m - n, xx[-1])]).reshape(rows, m)
+    finite = np.isfinite(pad)
+    i_lo = np.argmin(np.where(finite, pad, np.inf), axis=1)
+    i_hi = np.argmax(np.where(finite, pad, -np.inf), axis=1)
+    base = np.arange(rows) * m
+    idx = np.sort(np.stack([base + i_lo, base + i_hi], axis=1), axis=1).ravel()
+    idx = np.minimum(idx, n - 1)
+    return tt[idx], xx[idx]
+
+
+def _fig(nrows: int = 1, height: float = 3.2, ncols: int = 1,
+         width: float = FIG_WIDTH) -> tuple[Any, Any]:
     # no matplotlib.use(): the caller's backend (inline in Jupyter, Agg headless) is kept
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(nrows, 1, figsize=(6.4, height * nrows), sharex=nrows > 1,
-                           constrained_layout=True)
+    h = height * nrows
+    fig, ax = plt.subplots(nrows, ncols, figsize=(width, h), sharex=nrows > 1 or ncols > 1,
+                           squeeze=not (nrows > 1 and ncols > 1))
+    left, right, top, bottom, gap = _MARGINS
+    fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / h,
+                        bottom=bottom / h, hspace=gap / (height - gap),
+                        wspace=0.3 if ncols > 1 else 0.2)
     return fig, ax
 
 
@@ -153,11 +208,15 @@ def _plot_command(ax: Any, t: ArrayLike, v: ArrayLike, label: str = "control") -
     if n > 1:
         dt = float(np.median(np.diff(tt)))
         ms = n * dt * 1e3
-        ax.fill_between(tt, lo, hi, color="C0", alpha=0.2, lw=0,
-                        label=f"switching band (min–max over {ms:.3g} ms)")
-        ax.plot(tt, mean, color="C0", lw=1.0, label=f"{label}, {ms:.3g} ms moving average")
+        # the band is already a moving min/max: every stride-th sample of it is what the
+        # pixels show (the window is wider than a pixel column)
+        stride = max(1, tt.size // DECIMATE_BUCKETS)
+        ax.fill_between(tt[::stride], lo[::stride], hi[::stride], color="C0", alpha=0.2,
+                        lw=0, label=f"switching band (min–max over {ms:.3g} ms)")
+        ax.plot(tt[::stride], mean[::stride], color="C0", lw=1.0,
+                label=f"{label}, {ms:.3g} ms moving average")
     else:
-        ax.plot(tt, mean, color="C0", lw=1.0, label=label)
+        ax.plot(*decimate(tt, mean), color="C0", lw=1.0, label=label)
     ax.legend(fontsize=8, loc="best")
 
 
@@ -225,10 +284,10 @@ def open_loop_figure(t: ArrayLike, position: ArrayLike, volts: ArrayLike, title:
     fig, ax = _fig(2, 2.4)
     pos = np.asarray(position, dtype=float)
     scale, label = si_scale(pos, unit)
-    ax[0].plot(t, pos * scale)
+    ax[0].plot(*decimate(t, pos * scale))
     ax[0].set_ylabel(f"slide position [{label}]")
     ax[0].set_title(title)
-    ax[1].plot(t, volts)
+    ax[1].plot(*decimate(t, volts))
     ax[1].set_ylabel("input [V]")
     ax[1].set_xlabel("time [s]")
     for a in ax:
@@ -244,14 +303,14 @@ def tracking_figure(t: ArrayLike, r: ArrayLike, y: ArrayLike, title: str,
     rr = np.asarray(r, dtype=float)
     yy = np.asarray(y, dtype=float)
     scale, label = si_scale(np.concatenate([rr, yy]), unit)
-    ax[0].plot(tt, rr * scale, "--", label="reference")
-    ax[0].plot(tt, yy * scale, "-", lw=1, label="measured")
+    ax[0].plot(*decimate(tt, rr * scale), "--", label="reference")
+    ax[0].plot(*decimate(tt, yy * scale), "-", lw=1, label="measured")
     ax[0].set_ylabel(f"slide position [{label}]")
     ax[0].legend(fontsize=8)
     ax[0].set_title(title)
     err = rr - yy
     escale, elabel = si_scale(err, unit)
-    ax[1].plot(tt, err * escale, lw=0.8)
+    ax[1].plot(*decimate(tt, err * escale), lw=0.8)
     ax[1].set_ylabel(f"error [{elabel}]")
     ax[1].set_xlabel("time [s]")
     for a in ax:
@@ -276,10 +335,12 @@ def gain_figure(t: ArrayLike, K: ArrayLike, title: str, K_fixed: float | None = 
     tt = np.asarray(t, dtype=float)
     kk = np.asarray(K, dtype=float)
     mean, _, _, n = _smooth_and_band(tt, kk)
-    ax.plot(tt, kk, lw=0.5, color="C0", alpha=0.45, label="variable K (per sample)")
+    ax.plot(*decimate(tt, kk), lw=0.5, color="C0", alpha=0.45, label="variable K (per sample)")
     if n > 1:
         ms = n * float(np.median(np.diff(tt))) * 1e3
-        ax.plot(tt, mean, lw=1.2, color="C0", label=f"K, {ms:.3g} ms moving average")
+        stride = max(1, tt.size // DECIMATE_BUCKETS)  # smooth: its samples are enough
+        ax.plot(tt[::stride], mean[::stride], lw=1.2, color="C0",
+                label=f"K, {ms:.3g} ms moving average")
     if K_fixed is not None:
         ax.axhline(K_fixed, color="C3", ls="--", label=f"mean = {K_fixed:.3f} V")
     ax.legend(fontsize=8)
@@ -298,8 +359,8 @@ def step_figure(t: ArrayLike, r: ArrayLike, y: ArrayLike, v: ArrayLike, title: s
     rr = np.asarray(r, dtype=float)
     yy = np.asarray(y, dtype=float)
     scale, label = si_scale(np.concatenate([rr, yy]), unit)
-    ax[0].plot(t, rr * scale, "--", label="command")
-    ax[0].plot(t, yy * scale, "-", lw=1, label="measured")
+    ax[0].plot(*decimate(t, rr * scale), "--", label="command")
+    ax[0].plot(*decimate(t, yy * scale), "-", lw=1, label="measured")
     ax[0].set_ylabel(f"slide position [{label}]")
     ax[0].legend(fontsize=8)
     ax[0].set_title(title)
@@ -319,10 +380,47 @@ def comparison_figure(t: ArrayLike, r: ArrayLike, runs: dict[str, ArrayLike], ti
     errs = {name: rr - np.asarray(y, dtype=float) for name, y in runs.items()}
     scale, label = si_scale(np.concatenate([*errs.values(), np.zeros(1)]), unit)
     for name, e in errs.items():
-        ax.plot(t, e * scale, lw=0.8, label=name)
+        ax.plot(*decimate(t, e * scale), lw=0.8, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"tracking error [{label}]")
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
+    return fig
+
+
+#: Line style of each regime-map controller: (colour, marker, label).
+_REGIME_STYLE = {
+    "vgsmc": ("C0", "o", "VGSMC (causal)"),
+    "smc": ("C1", "s", "SMC, K = mean VGSMC gain"),
+    "smc2x": ("C2", "^", "SMC, 2K"),
+    "vgsmc_bl": ("C0", "o", "VGSMC + boundary layer"),
+    "smc_bl": ("C1", "s", "SMC + boundary layer"),
+}
+
+
+def regime_figure(doc: dict[str, Any], title: str) -> Any:
+    """The regime map: rms error (top row) and switching-band vibration (bottom row) of
+    every controller against each sweep's level; boundary-layer runs dashed."""
+    sweeps = doc["sweeps"]
+    ncol = max(1, len(sweeps))
+    fig, ax = _fig(2, 2.6, ncols=ncol, width=3.3 * ncol)
+    ax = np.asarray(ax).reshape(2, ncol)
+    for j, (name, sw) in enumerate(sweeps.items()):
+        lv = np.asarray(sw["levels"], dtype=float)
+        for c, (col, mk, lab) in _REGIME_STYLE.items():
+            ls = "--" if c.endswith("_bl") else "-"
+            for i, key in enumerate(("rms_error_nm", "chatter_vibration_nm")):
+                vals = np.array([np.nan if v is None else v for v in sw["runs"][c][key]])
+                ax[i, j].plot(lv, vals, ls=ls, color=col, marker=mk, ms=4, lw=1,
+                              mfc="none" if c.endswith("_bl") else col, label=lab)
+        ax[0, j].set_title(f"{name.replace('_', ' ')}", fontsize=9)
+        ax[1, j].set_xlabel(sw["label"])
+        for i in range(2):
+            ax[i, j].set_yscale("log")
+            ax[i, j].grid(True, which="both", alpha=0.3)
+    ax[0, 0].set_ylabel("rms error [nm]")
+    ax[1, 0].set_ylabel("band vibration [nm]")
+    ax[0, 0].legend(fontsize=6, loc="best")
+    fig.suptitle(title, fontsize=10)
     return fig

@@ -25,9 +25,10 @@ from smcdesign import __version__
 from smcdesign._core.io import atomic_savefig, atomic_write_text, json_safe
 from smcdesign.rig.testbed import Testbed
 from smcdesign.sim import SimResult
+from smcdesign.sim.chatter import chatter_metrics
 from smcdesign.sim.metrics import tracking_metrics
 from smcdesign.sim.references import Sine, Step
-from smcdesign.study.claims import _claims
+from smcdesign.study.claims import _beyond, _calibration, _claims
 
 __all__ = [
     "StudyResult",
@@ -35,6 +36,7 @@ __all__ = [
     "friction_map",
     "sweep_to_volts",
     "ideal_step_overshoot",
+    "low_speed_thresholds",
 ]
 
 #: Durations of the paper's tests [s] (two periods of the 2 Hz sine; 0.5 s for steps).
@@ -52,6 +54,12 @@ SWEEP_BANDWIDTH_HZ = 50.0
 DISTURBANCE_NOISE = 1e-4
 #: Extra slide payload of the robustness rows [kg] (+17 % slide mass, flexure 126 -> 116 Hz).
 PAYLOAD = 2.0
+#: Rise time of the shaped-command step variant [s]: 4.5/λ at λ = 150 1/s, slow enough for
+#: the surface's double pole at λ to follow without a reaching phase.
+STEP_RISE_TIME = 0.03
+#: Slowest |velocity| [m/s] up to which the Fig. 2 points count as the low-speed end, where
+#: the breakaway levels are read (above it the viscous term σ2 v adds to the level).
+LOW_SPEED = 20e-6
 
 
 def friction_map(tb: Testbed, velocities: Any = None) -> dict[str, np.ndarray]:
@@ -87,6 +95,42 @@ def friction_map(tb: Testbed, velocities: Any = None) -> dict[str, np.ndarray]:
     return sweep_to_volts(tb, sweep)
 
 
+def low_speed_thresholds(tb: Testbed, velocity: Any, volts: Any) -> dict[str, Any]:
+    """Fig. 2's breakaway levels, read at the low-speed end of the map.
+
+    Each side's level is the mean command of its points with |v| ≤ :data:`LOW_SPEED` (the
+    slowest point if none is that slow): there the viscous term is negligible and the level
+    is the friction's static part, which the paper's "+0.4 V" describes. Beside it the true
+    friction's steady-state level at the same velocities (the rig's law before its effects).
+
+    Returns
+    -------
+    dict
+        ``positive_threshold_V``, ``negative_threshold_V`` (measured), ``*_true_V`` (the true
+        law at the same velocities) and ``*_velocity_um_s`` (the velocities read).
+    """
+    from smcdesign.friction.lugre import LuGre
+
+    vel = np.asarray(velocity, float)
+    vv = np.asarray(volts, float)
+    out: dict[str, Any] = {}
+    for side, sel in (("positive", vel > 0), ("negative", vel < 0)):
+        if not sel.any():
+            out.update({f"{side}_threshold_V": None, f"{side}_threshold_true_V": None,
+                        f"{side}_threshold_velocity_um_s": []})
+            continue
+        mag = np.abs(vel[sel])
+        pick = mag <= LOW_SPEED * (1 + 1e-9)
+        if not pick.any():
+            pick = mag == mag.min()
+        v_sel = vel[sel][pick]
+        true = LuGre(tb.friction).steady_state(v_sel / tb.mech.lead) / tb.mech.k_u
+        out[f"{side}_threshold_V"] = float(np.mean(vv[sel][pick]))
+        out[f"{side}_threshold_true_V"] = float(np.mean(true))
+        out[f"{side}_threshold_velocity_um_s"] = (v_sel * 1e6).tolist()
+    return out
+
+
 def sweep_to_volts(tb: Testbed, sweep: Any) -> dict[str, np.ndarray]:
     """Convert a sweep (screw speed [rad/s], torque [N·m]) to slide m/s and command volts."""
     k_u = tb.mech.k_u  # the command that produced the recorded torque
@@ -104,14 +148,19 @@ class StudyResult:
     experiments: dict[str, dict[str, Any]] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
     claims: list[dict[str, Any]] = field(default_factory=list)
+    calibration: list[dict[str, Any]] = field(default_factory=list)
+    beyond: list[dict[str, Any]] = field(default_factory=list)
     runs: dict[str, SimResult] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "smcdesign": __version__,
             "experiments": self.experiments,
-            "extra": self.extra,
+            "extra": {k: v for k, v in self.extra.items() if k != "regime_map"},
             "claims": self.claims,
+            "calibration": self.calibration,
+            "beyond_the_paper": self.beyond,
+            "regime_map": self.extra.get("regime_map"),
         }
 
 
@@ -119,10 +168,35 @@ def _metrics(res: SimResult, step: bool, t_step: float | None = None) -> dict[st
     s = res.signals
     t = res.t[:-1]
     # K is logged in volts, as the paper plots it; for the fixed-gain runs it is the constant
-    return tracking_metrics(
+    out: dict[str, Any] = tracking_metrics(
         t, s["r"], s["y"], s["v_cmd"], s.get("K"), step=step,
         t_step=t_step, initial=0.0 if step else None, hf_cutoff_hz=100.0,
     ).to_dict()
+    # the switching band of u and the slide vibration it causes (same cutoff for all runs)
+    ch = chatter_metrics(t, s["v_cmd"], s["r"] - s["y"], cutoff_hz=100.0).to_dict()
+    out.update({
+        "chatter_frequency_hz": ch["frequency_hz"],
+        "chatter_band_hz": [ch["band_low_hz"], ch["band_high_hz"]],
+        "chatter_amplitude_V": ch["amplitude_V"],
+        "chatter_hf_rms_V": ch["hf_rms_V"],
+        "chatter_vibration_nm": ch["vibration_nm"],
+        "hf_error_nm": ch["hf_error_nm"],
+    })
+    return out
+
+
+def _preset_supported() -> bool:
+    from smcdesign.controllers.smc import SMCParams
+
+    return any(f.name == "preset_integral" for f in dataclasses.fields(SMCParams))
+
+
+def _smc(tb: Testbed, *, gain: str = "variable", K: float = 0.0, phi: float | None = None,
+         preset: bool = False, name: str | None = None) -> Any:
+    """A controller of the study (:meth:`Testbed.smc`), with the integral preset if asked."""
+    if preset:
+        return tb.smc(gain=gain, K=K, phi=phi, name=name, preset_integral=True)
+    return tb.smc(gain=gain, K=K, phi=phi, name=name)
 
 
 def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
@@ -130,16 +204,27 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     steps = {"1um": Step(1e-6, t0=STEP_TIME), "2p5um": Step(2.5e-6, t0=STEP_TIME)}
     runs: dict[str, SimResult] = {}
     info: dict[str, Any] = {}
+    # steps run with the integral preset (S = 0 when the step arrives) where the controller
+    # has it; the paper's law as printed (∫e from 0) and a shaped command are variants
+    preset = _preset_supported()
+    info["step_integral_preset"] = preset
+    info["step_rise_time_s"] = STEP_RISE_TIME
     vg = tb.smc(gain="variable", pairing="causal")
+    vg_step = _smc(tb, gain="variable", preset=preset)
     runs["vgsmc_sine_1um_2hz"] = tb.run(vg, sine, SINE_DURATION)
     for k, ref in steps.items():
-        runs[f"vgsmc_step_{k}"] = tb.run(vg, ref, STEP_DURATION)
+        runs[f"vgsmc_step_{k}"] = tb.run(vg_step, ref, STEP_DURATION)
+    if preset:
+        runs["vgsmc_step_1um_nopreset"] = tb.run(vg, steps["1um"], STEP_DURATION)
+    runs["vgsmc_step_1um_shaped"] = tb.run(
+        vg, Step(1e-6, t0=STEP_TIME, rise_time=STEP_RISE_TIME), STEP_DURATION)
     K_mean = float(np.mean(runs["vgsmc_sine_1um_2hz"].signals["K"]))
     info["K_fixed_V"] = K_mean
     smc = tb.smc(gain="fixed", K=K_mean)
+    smc_step = _smc(tb, gain="fixed", K=K_mean, preset=preset)
     runs["smc_sine_1um_2hz"] = tb.run(smc, sine, SINE_DURATION)
     for k, ref in steps.items():
-        runs[f"smc_step_{k}"] = tb.run(smc, ref, STEP_DURATION)
+        runs[f"smc_step_{k}"] = tb.run(smc_step, ref, STEP_DURATION)
     smc2 = tb.smc(gain="fixed", K=2 * K_mean, name="smc2x")
     runs["smc2x_sine_1um_2hz"] = tb.run(smc2, sine, SINE_DURATION)
     lit = tb.smc(gain="variable", pairing="literal")
@@ -147,7 +232,13 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     # not in the paper: the boundary-layer variant (sgn -> sat(S / (Ĵ φ)))
     bl = tb.smc(gain="variable", phi=BOUNDARY_LAYER, name="vgsmc_bl")
     runs["vgsmcbl_sine_1um_2hz"] = tb.run(bl, sine, SINE_DURATION)
-    runs["vgsmcbl_step_1um"] = tb.run(bl, steps["1um"], STEP_DURATION)
+    runs["vgsmcbl_step_1um"] = tb.run(_smc(tb, phi=BOUNDARY_LAYER, name="vgsmc_bl",
+                                           preset=preset), steps["1um"], STEP_DURATION)
+    # the conventional controller with the same boundary layer, at the mean of that gain
+    K_bl = float(np.mean(runs["vgsmcbl_sine_1um_2hz"].signals["K"]))
+    info["K_fixed_boundary_layer_V"] = K_bl
+    runs["smcbl_sine_1um_2hz"] = tb.run(tb.smc(gain="fixed", K=K_bl, phi=BOUNDARY_LAYER,
+                                               name="smc_bl"), sine, SINE_DURATION)
     info["boundary_layer_rad_per_s"] = BOUNDARY_LAYER
     # not in the paper: a larger amplitude, and the estimator without a disturbance state
     big = Sine(5e-6, 2.0)
@@ -228,7 +319,7 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         raise ValueError(f"fig_format must be one of {list(plots.FIGURE_FORMATS)}, "
                          f"got {fig_format!r}")
     tb = testbed or Testbed.load()
-    stages = Stages(progress, total=5, desc="reproduce")
+    stages = Stages(progress, total=6, desc="reproduce")
     out = Path(out_dir)
     figs = out / "figures"
     result = StudyResult()
@@ -248,11 +339,15 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
             "warnings": list(ident.warnings),
         }
     stages.step("friction map")
-    true_j = tb.mech.j_rot + (tb.mech.m1 + tb.mech.m2) * tb.mech.lead**2
+    from smcdesign.study.regime import true_inertia
+
     result.extra["controller_model"] = {
-        "j_hat": tb.j_hat, "j_true": true_j,
+        "j_hat": tb.j_hat, "j_true": true_inertia(tb),
+        "k_u_hat": tb.k_u_hat, "k_u_true": float(getattr(tb, "true_k_u", tb.mech.k_u)),
         "friction_hat": tb.friction_hat.to_dict(), "friction_true": tb.friction.to_dict(),
     }
+    effects = getattr(tb, "effects", None)
+    result.extra["rig_effects"] = None if effects is None else effects.to_dict()
 
     # Fig. 2: friction-velocity map; Fig. 3: open loop 100 mV
     # the identification sweep is the Fig. 2 experiment; without identification run it here
@@ -266,12 +361,10 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     from smcdesign.friction.lugre import LuGre
 
     true_v = LuGre(tb.friction).steady_state(vgrid / tb.mech.lead) / tb.mech.k_u
-    pos = fmap["velocity"] > 0
     result.extra["friction_map"] = {
         "velocity_um_s": (fmap["velocity"] * 1e6).tolist(),
         "volts": fmap["volts"].tolist(),
-        "positive_threshold_V": float(np.max(fmap["volts"][pos])),
-        "negative_threshold_V": float(np.min(fmap["volts"][~pos])),
+        **low_speed_thresholds(tb, fmap["velocity"], fmap["volts"]),
     }
     n_ol = int(round(1.0 / tb.T))
     volts = np.where(np.arange(n_ol) * tb.T >= 0.1, 0.1, 0.0)
@@ -296,7 +389,37 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         "K0": ideal_step_overshoot(tb, 0.0),
         "Kmean": ideal_step_overshoot(tb, info["K_fixed_V"]),
     }
+    result.extra["instruments"] = {
+        "quantization_m": tb.instruments.quantization, "noise_std_m": tb.instruments.noise_std,
+        "delay_samples": tb.instruments.delay, "u_max_V": tb.instruments.u_max,
+        "sample_time_s": tb.T,
+    }
+    m = tb.mech
+    result.extra["flexure_mode"] = {
+        "frequency_hz": float(np.sqrt(m.k_f / m.m2) / (2 * np.pi)),
+        "damping_ratio": float(m.b_f / (2 * np.sqrt(m.k_f * m.m2))),
+    }
+    try:  # the model error the controllers faced on the sine, |J̃θ̈ + F̃| [V]
+        from smcdesign.rig import residual_disturbance
+    except ImportError:  # pragma: no cover - a rig module without it
+        pass
+    else:
+        result.extra["residual_disturbance"] = {
+            k: residual_disturbance(tb, tb.nominal_plant(), runs[k])
+            for k in ("vgsmc_sine_1um_2hz", "smc_sine_1um_2hz")}
+
+    stages.step("regime map")
+    from smcdesign.study.regime import REGIME_DURATION, SWEEPS, run_regime_map
+
+    # quick (tests): three levels per sweep (the ends and the error-free one), shorter runs
+    sweeps = ({k: (v[0], v[len(v) // 2], v[-1]) for k, v in SWEEPS.items()} if quick
+              else None)
+    result.extra["regime_map"] = run_regime_map(
+        tb, realistic=tb, duration=REGIME_DURATION / 2 if quick else REGIME_DURATION,
+        phi=BOUNDARY_LAYER, sweeps=sweeps)
     result.claims = _claims(result.experiments, result.extra)
+    result.calibration = _calibration(result.experiments, result.extra)
+    result.beyond = _beyond(result.experiments, result.extra)
 
     # figures, in ``fig_format``; titles and units from each run's data
     def save(fig: Any, name: str) -> str:
@@ -323,7 +446,11 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         "vgsmcbl": f"variable gain + boundary layer φ = {BOUNDARY_LAYER:g} rad/s",
         "vgsmcds": "variable gain, Kalman with disturbance state",
         "smcds": "conventional, Kalman with disturbance state",
+        "smcbl": (f"conventional, K = {info['K_fixed_boundary_layer_V']:.3f} V + boundary "
+                  f"layer φ = {BOUNDARY_LAYER:g} rad/s"),
     }
+    step_variant = {"_nopreset": "∫e from 0 (the law as printed)",
+                    "_shaped": f"shaped command ({1e3 * STEP_RISE_TIME:g} ms rise), no preset"}
     for name, res in runs.items():
         s = res.signals
         t = res.t[:-1]
@@ -342,9 +469,12 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
                     t, s["K"], f"{title}: switching gain, {test}", float(np.mean(s["K"]))),
                     f"{name}_gain")
         else:
+            variant = next((v for k, v in step_variant.items() if name.endswith(k)),
+                           "integral preset" if info["step_integral_preset"] else "")
             fig_paths[f"{name}_step"] = save(plots.step_figure(
-                t, s["r"], s["y"], s["v_cmd"], f"{title}: {plots.describe_step(s['r'])}"),
-                name)
+                t, s["r"], s["y"], s["v_cmd"],
+                f"{title}: {plots.describe_step(s['r'])}" + (f", {variant}" if variant
+                                                             else "")), name)
     ref = runs["vgsmc_sine_1um_2hz"]
     fig_paths["cmp"] = save(plots.comparison_figure(
         ref.t[:-1], ref.signals["r"],
@@ -352,6 +482,12 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
          ("vgsmc_sine_1um_2hz", "smc_sine_1um_2hz", "smc2x_sine_1um_2hz")},
         f"{plots.describe_sine(ref.t[:-1], ref.signals['r'])}: tracking error"),
         "comparison_sine_error")
+
+    rm = result.extra["regime_map"]
+    fig_paths["regime"] = save(plots.regime_figure(
+        rm, f"Regime map: {1e3 * rm['duration_s']:g} ms of the "
+            f"{plots.describe_sine(ref.t[:-1], ref.signals['r'])}, one model error at a time"),
+        "regime_map")
 
     metrics_doc = result.to_dict()
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics_doc), indent=2) + "\n")

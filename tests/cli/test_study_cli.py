@@ -67,10 +67,39 @@ def test_reproduce_physics_of_the_study(study: Path) -> None:
 
 def test_reproduce_claims_are_stated_with_a_verdict(study: Path) -> None:
     doc = json.loads((study / "metrics.json").read_text())
-    assert len(doc["claims"]) >= 6
+    from smcdesign.study.claims import CALIBRATION_TARGETS, CLAIMS
+
+    assert len(doc["claims"]) == len(CLAIMS)  # only the paper's claims
     for c in doc["claims"]:
         assert c["reproduced"] in ("yes", "no")
         assert c["measured"]
+    assert len(doc["calibration"]) == len(CALIBRATION_TARGETS)
+    assert all(r["met"] in ("yes", "no") for r in doc["calibration"])
+    assert any("winds the gain up" in r["finding"] for r in doc["beyond_the_paper"])
+    report = (study / "report.md").read_text()
+    for head in ("## Calibration targets", "## Beyond the paper: this project's findings",
+                 "## Regime map"):
+        assert head in report, head
+
+
+def test_reproduce_writes_the_regime_map(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    rm = doc["regime_map"]
+    assert set(rm["controllers"]) == {"vgsmc", "smc", "smc2x", "vgsmc_bl", "smc_bl"}
+    assert {"friction_scale", "inertia_ratio"} <= set(rm["sweeps"])
+    for sw in rm["sweeps"].values():
+        n = len(sw["levels"])
+        for runs in sw["runs"].values():
+            assert len(runs["rms_error_nm"]) == n
+        # the paper's rule at every point: SMC's K is the mean of the VGSMC gain
+        assert sw["runs"]["smc"]["K_mean_V"] == pytest.approx(sw["runs"]["vgsmc"]["K_mean_V"],
+                                                              rel=1e-12)
+    assert rm["realistic"] is not None
+    assert len(rm["headline"]) == len(rm["sweeps"]) + 1
+    assert (study / "figures" / "regime_map.png").is_file()
+    # the fair chatter metrics are beside TV(u) for every experiment
+    for d in doc["experiments"].values():
+        assert "chatter_amplitude_V" in d and "chatter_vibration_nm" in d
 
 
 def _write(path: Path, text: str) -> Path:

@@ -123,14 +123,21 @@ def test_switching_gain_is_a_line_and_the_command_a_band_behind_a_trace() -> Non
     fig = plots.gain_figure(t, K, "K", float(np.mean(K)))
     ax = fig.axes[0]
     assert not ax.collections  # no filled band
-    assert np.array_equal(ax.lines[0].get_ydata(), K)  # K itself, not K·sgn(S)
+    # K itself, not K·sgn(S): the line is K decimated to what the pixels show (its samples,
+    # with its extremes), not a transformed signal
+    line = np.asarray(ax.lines[0].get_ydata())
+    assert np.isin(line, K).all() and line.max() == K.max() and line.min() == K.min()
+    assert np.array_equal(line, plots.decimate(t, K)[1])
     assert ax.get_legend() is not None
     v = 0.2 * np.sin(2 * np.pi * 2 * t) + K * np.sign(rng.standard_normal(t.size))
     fig = plots.voltage_figure(t, v, "u")
     ax = fig.axes[0]
     assert len(ax.collections) == 1  # the light switching band
-    smooth = ax.lines[0].get_ydata()
-    assert np.std(np.diff(smooth)) < 0.1 * np.std(np.diff(v))
+    ts, smooth = (np.asarray(a) for a in ax.lines[0].get_data())
+    # the trace is the moving average: around the 2 Hz command, the 25-sample (5 ms) mean of
+    # independent signs has 1/5 of their spread (0.3: margin for the 0.03-0.04 V spread of K)
+    resid = smooth - 0.2 * np.sin(2 * np.pi * 2 * ts)
+    assert np.std(resid) < 0.3 * np.std(v - 0.2 * np.sin(2 * np.pi * 2 * t))
     texts = [x.get_text() for x in ax.get_legend().get_texts()]
     assert any("switching band" in x for x in texts) and any("moving average" in x
                                                               for x in texts)
@@ -177,3 +184,37 @@ def test_reproduce_format_svg_writes_svg_files_the_report_links(tmp_path: Path) 
               if line.startswith("![")]
     assert linked and all(p.endswith(".svg") and (tmp_path / p).is_file() for p in linked)
     assert {tmp_path / p for p in linked} == set(figs)
+
+
+def test_decimate_keeps_every_bucket_extreme_in_time_order() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(10_007) * T
+    x = rng.standard_normal(t.size)
+    td, xd = plots.decimate(t, x, 400)
+    assert td.size <= 2 * 400 + 2
+    assert np.all(np.diff(td) >= 0)  # time order kept
+    # every sample of the output is a sample of the input, at its own time
+    idx = np.searchsorted(t, td)
+    assert np.array_equal(x[idx], xd)
+    # per bucket of the output's partition the extremes of the input are kept
+    m = -(-t.size // 400)
+    for k in range(0, t.size, m):
+        seg = x[k:k + m]
+        inside = (td >= t[k]) & (td <= t[min(k + m, t.size) - 1])
+        assert xd[inside].max() == seg.max() and xd[inside].min() == seg.min()
+    short = np.arange(10.0)
+    assert plots.decimate(short, short)[1] is not None
+    assert np.array_equal(plots.decimate(short, short)[1], short)
+
+
+def test_regime_figure_has_a_column_per_sweep() -> None:
+    doc = {"sweeps": {
+        name: {"levels": [0.5, 1.0, 2.0], "label": name,
+               "runs": {c: {"rms_error_nm": [1.0, 2.0, None],
+                            "chatter_vibration_nm": [0.1, 0.2, 0.3]}
+                        for c in ("vgsmc", "smc", "smc2x", "vgsmc_bl", "smc_bl")}}
+        for name in ("friction_scale", "inertia_ratio")}}
+    fig = plots.regime_figure(doc, "regime map")
+    assert len(fig.axes) == 4
+    assert fig.axes[0].get_yscale() == "log"
+    assert len(fig.axes[0].lines) == 5
