@@ -57,13 +57,20 @@ def presliding_plant(plant: PlantModel) -> Any:
     C = np.asarray(lin.C, float)[0:1, :]
     names = list(lin.state_labels)
     ith = plant.drive_position
-    izs = list(plant.friction_states)
+    nm = plant.n_mech
+    fm = plant.friction
+    clocks = [nm + i for i in (fm.clock_states if fm is not None else ())]
+    for ic in clocks:  # a clock state (drifting friction): dτ/dt = 1 and F = 0 at rest
+        if np.any(A[ic] != 0.0) or np.any(B[ic] != 0.0) or np.any(A[:, ic] != 0.0):
+            raise ValueError(f"presliding linearisation: clock state {names[ic]} is coupled "
+                             "to the motion at rest")
+    izs = [i for i in plant.friction_states if i not in clocks]
     for iz in izs:
         if not np.allclose(A[iz], A[ith], rtol=1e-12, atol=0.0):
             raise ValueError(
                 f"presliding linearisation: d{names[iz]}/dt differs from d{names[ith]}/dt"
             )
-    keep = [i for i in range(len(names)) if i not in izs]
+    keep = [i for i in range(len(names)) if i not in izs and i not in clocks]
     kth = keep.index(ith)
     Ar = A[np.ix_(keep, keep)].copy()
     Cr = C[:, keep].copy()

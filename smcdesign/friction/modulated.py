@@ -186,6 +186,11 @@ class ModulatedFriction(FrictionModel):
         return self.modulation.drift_amplitude > 0
 
     @property
+    def clock_states(self) -> tuple[int, ...]:
+        """``(nz_base,)`` with drift (the ``tau`` state), else the base model's."""
+        return (self.base.nz,) if self.has_clock else self.base.clock_states
+
+    @property
     def state_names(self) -> tuple[str, ...]:
         """The base model's states, then ``tau`` [s] with drift."""
         return self.base.state_names + (("tau",) if self.has_clock else ())

@@ -53,8 +53,12 @@ def test_default_study_matches_the_testbed_numbers(study, testbed_raw):
     """One configuration: the study's true plant is the rig of `reproduce` (J_rot 8 % above
     Table 1), its nominal plant what the controller is told (Table 1's J)."""
     assert study.source == str(DEFAULT_STUDY)
-    assert study.friction_true == LuGreParams(**testbed_raw)
-    assert study.plant_true.mech == dataclasses.replace(BallScrewParams(), j_rot=6.4e-5)
+    # the bundled rig's law is LuGre outside the fitted δ = 2 family (δ = 1, vs doubled to keep
+    # the Fig. 2 stick calibration); its other numbers are the testbed's
+    assert study.friction_true == LuGreParams(**dict(testbed_raw, vs=0.04, delta=1.0))
+    # [rig.effects] of the bundled rig put a 0.5 kg payload the nominal does not know on the slide
+    assert study.plant_true.mech == dataclasses.replace(BallScrewParams(), j_rot=6.4e-5,
+                                                       m2=11.79 + 0.5)
     assert study.plant_nominal.rigid_inertia == pytest.approx(6.728e-5, rel=1e-15)
     assert study.mech == study.plant_nominal.mech
     assert study.T == 2e-4
@@ -81,12 +85,13 @@ def test_parameter_hash_follows_the_physics(tmp_path, study):
                                study.friction_nominal)
 
 
-def test_former_study_file_still_loads(study):
+def test_former_study_file_still_loads(study, testbed_raw):
     """tests/data/legacy_study.toml is the former bundled study.toml: it is translated into the
     one schema (same Table 1 plant for truth and design, seed 0)."""
     old = load_study(LEGACY_STUDY)
     assert old.plant_true.mech == BallScrewParams()
-    assert old.friction_true == study.friction_true
+    # the former file's law is the δ = 2 LuGre of the testbed numbers (no rig effects)
+    assert old.friction_true == LuGreParams(**testbed_raw)
     assert old.friction_nominal == study.friction_nominal
     assert old.instruments.seed == 0
     assert old.design == study.design and old.grid == study.grid
