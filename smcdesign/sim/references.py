@@ -266,7 +266,7 @@ class Step(Reference):
     Examples
     --------
     >>> r, rd, rdd = Step(1e-6, t0=0.1, rise_time=0.02).evaluate([0.1, 0.11, 0.12])
-    >>> [round(x * 1e6, 6) for x in r]
+    >>> [round(float(x) * 1e6, 6) for x in r]
     [0.0, 0.5, 1.0]
     """
 
