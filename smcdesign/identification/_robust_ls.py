@@ -7,18 +7,16 @@ with a few columns (three in the static fit), for one of the losses
   when they are ill-conditioned, then an exact non-negative solve by support enumeration:
   :func:`_nnls_normal`, :func:`_nnls_gram`, :func:`_nnls_small`);
 * Huber — :func:`_huber_nnls` (safeguarded Newton on the piecewise-quadratic model, with
-  iteratively-reweighted least-squares steps as the fall-back; exact line search
+  iteratively-reweighted least-squares steps as the fall-back; line search
   :func:`_huber_line`);
 * absolute values — :func:`_lad_lp` (exact, the dual linear programme with HiGHS) or
-  :func:`_smoothed_l1_nnls` (IRLS on an ε-smoothed L1, for many points).
+  :func:`_smoothed_l1_nnls` (the Huber kernel on an ε-smoothed L1, for many points).
 
 :func:`_residual_scale` is the robust (MAD) residual scale. Nothing here knows about
 friction: the caller builds ``X`` and ``y`` and interprets ``θ``.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,11 +28,13 @@ FloatArray = NDArray[np.float64]
 _IRLS_RTOL = 1e-10
 _IRLS_MAXITER = 300
 #: ε of the smoothed L1 loss, relative to the median absolute residual of the start.
-_L1_EPS = 1e-6
+_L1_EPS = 1e-3
 #: Up to this many points an L1 problem is best solved exactly as a linear programme
 #: (:func:`_lad_lp`, HiGHS); above, IRLS on the smoothed L1 (:func:`_smoothed_l1_nnls`) is
 #: faster.
 _L1_LP_MAX_N = 2000
+#: The line search of the Huber iteration stops at a slope this fraction of the initial one.
+_LINE_RTOL = 1e-3
 #: Residuals below this (in units of the scale of ``y``) are round-off of the solvers.
 _ZERO_RESIDUAL = 1e-6
 
@@ -134,29 +134,42 @@ def _weighted_nnls(X: FloatArray, y: FloatArray, w: FloatArray | None) -> FloatA
 
 def _huber_sum(ar: FloatArray, m: float) -> float:
     """``Σ huber(r, m)`` of absolute residuals ``ar``."""
-    return float(np.sum(np.where(ar > m, 2 * m * ar - m * m, ar * ar)))
+    c = np.minimum(ar, m)  # c (2|r| − c): r² inside, 2 m |r| − m² beyond (no r² overflow)
+    return float(np.sum(c * (2.0 * ar - c)))
 
 
 def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
-    """Exact ``argmin_t Σ huber(r + t g, m)`` over ``t ∈ [0, 1]``.
+    """``argmin_t Σ huber(r + t g, m)`` over ``t ∈ [0, 1]``.
 
     The derivative ``2 Σ clip(r + t g, −m, m) g`` is monotone and piecewise linear in t, so
-    a safeguarded Newton iteration on it finds its root in a few steps.
+    a safeguarded Newton iteration on it (started from the end of the segment with the
+    smaller slope) finds its root in a few steps; it stops once the slope is below
+    :data:`_LINE_RTOL` of the slope at 0 (the objective along the segment is then within
+    that fraction of its decrease of the minimum: the callers' iterations converge on
+    their own criterion, and a Newton step whose zones have settled lands on t = 1).
     """
     def slope(t: float) -> tuple[float, float]:
         rt = r + t * g
         inside = np.abs(rt) <= m
         return float(np.clip(rt, -m, m) @ g), float(g[inside] @ g[inside])
 
-    d0, _ = slope(0.0)
+    d0, c0 = slope(0.0)
     if d0 >= 0.0:
         return 0.0
-    d1, _ = slope(1.0)
+    d1, c1 = slope(1.0)
     if d1 <= 0.0:
         return 1.0
-    lo, hi, t = 0.0, 1.0, 0.0
-    tol = 1e-12 * abs(d0)
+    lo, hi = 0.0, 1.0
+    tol = _LINE_RTOL * abs(d0)
+    # Newton from the end with the smaller |slope| (near 1 for a Newton step of the caller)
+    t, d, c = (1.0, d1, c1) if abs(d1) <= abs(d0) else (0.0, d0, c0)
     for _ in range(60):
+        tn = t - d / c if c > 0 else 0.5 * (lo + hi)
+        if not lo < tn < hi:
+            tn = 0.5 * (lo + hi)
+        if hi - lo <= 1e-14:
+            break
+        t = tn
         d, c = slope(t)
         if abs(d) <= tol:
             break
@@ -164,12 +177,6 @@ def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
             lo = t
         else:
             hi = t
-        tn = t - d / c if c > 0 else 0.5 * (lo + hi)
-        if not lo < tn < hi:
-            tn = 0.5 * (lo + hi)
-        if hi - lo <= 1e-14:
-            break
-        t = tn
     return t
 
 
@@ -178,8 +185,8 @@ def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> Float
 
     Each iteration solves the current piecewise-quadratic model exactly under θ >= 0 (the
     points with |r| <= m quadratic, the others linear with their current sign: a Newton
-    step) and searches the segment to it exactly (both ends are feasible); when that does
-    not decrease the objective (singular model) it takes an IRLS step (weights
+    step) and searches the segment to it (:func:`_huber_line`; both ends are feasible); when
+    that does not decrease the objective (singular model) it takes an IRLS step (weights
     ``min(1, m / |r|)``), a majorise-minimise step that decreases it unless θ is optimal.
     Once the zones settle the Newton step lands on the optimum.
     """
@@ -204,7 +211,7 @@ def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> Float
         if new_th is None:
             w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
             step = _weighted_nnls(X, y, w) - th
-            # the IRLS step, extended up to 10× (as far as θ >= 0 allows) by the exact line
+            # the IRLS step, extended up to 10× (as far as θ >= 0 allows) by the line
             # search: plain IRLS creeps when the Huber threshold is small
             neg = step < 0
             t_max = min(10.0, float(np.min(-th[neg] / step[neg]))) if neg.any() else 10.0
@@ -224,26 +231,18 @@ def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> Float
 
 
 def _smoothed_l1_nnls(X: FloatArray, y: FloatArray, th: FloatArray) -> FloatArray:
-    """Approximately ``argmin Σ|X θ − y|`` over ``θ >= 0`` by IRLS, started at ``th``.
+    """Approximately ``argmin Σ|X θ − y|`` over ``θ >= 0``, started at ``th``.
 
-    The loss is a Huber with a tiny threshold ε (``_L1_EPS`` times the median absolute
-    residual of the start), i.e. an ε-smoothed L1; the Newton model of a Huber with almost
-    all points in its linear zone is singular, so plain IRLS steps (weights
-    ``min(1, ε / |r|)``) are taken until the objective stalls. Good enough to *locate* an
-    optimum over an outer parameter; not an exact L1 solve (see :func:`_lad_lp`).
+    The loss is a Huber with a small threshold ε (``_L1_EPS`` times the median absolute
+    residual of the start), i.e. an ε-smoothed L1, minimised by :func:`_huber_nnls` (Newton
+    on its piecewise-quadratic model: with ``_L1_EPS`` = 1e-3 enough points stay in the
+    quadratic zone for the Newton model to be regular on large data, and its IRLS steps
+    take over where it is not). Good enough to *locate* an optimum over an outer parameter
+    (its L1 objective is within ≈ ε·n of the optimum); not an exact L1 solve (see
+    :func:`_lad_lp`).
     """
     m = _L1_EPS * max(float(np.median(np.abs(X @ th - y))), 1e-300)
-    obj = math.inf
-    for _ in range(_IRLS_MAXITER):
-        ar = np.abs(X @ th - y)
-        lin = ar > m
-        new = _huber_sum(ar, m)
-        if obj - new <= _IRLS_RTOL * new:
-            break
-        obj = new
-        w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
-        th = _weighted_nnls(X, y, w)
-    return th
+    return _huber_nnls(X, y, th, m)
 
 
 def _huber(r: FloatArray, m: float) -> FloatArray:

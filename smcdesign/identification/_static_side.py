@@ -3,16 +3,20 @@
 For fixed ``vs`` and ``δ`` the magnitude model ``g(a) + σ2 a`` (``a = |v|``) is linear in
 ``(Fc, Fs − Fc, σ2)``. The Stribeck term may have either sign (``Fs >= Fc``: friction that
 falls away from rest, the classical peak; ``Fs < Fc``: friction that *rises* from rest, as on
-worm drives and some robot joints), so the feasible set ``Fc, Fs, σ2 >= 0`` is the union of
-two cones, each a non-negative problem:
+worm drives and some robot joints). Each shape allowed alone is a non-negative problem (a
+cone):
 
 * falling — columns ``(1, E, a)``, ``θ = (Fc, Fs − Fc, σ2) >= 0``;
 * rising — columns ``(1, 1 − E, a)``, ``θ = (Fs, Fc − Fs, σ2) >= 0``;
 
-with ``E = exp(−(a/vs)^δ)``. Each is solved exactly by the kernels of
-:mod:`~smcdesign.identification._robust_ls` and the better one is kept (``stribeck="either"``),
-or only one is allowed. Everything returned is in the natural coordinates
-``(Fc, Fs − Fc, σ2)`` (the middle one negative for a rising term).
+with ``E = exp(−(a/vs)^δ)``; their union, either sign (``stribeck="either"``), is the
+feasible set ``Fc, Fs, σ2 >= 0`` itself, again one convex cone: columns ``(1 − E, E, a)``,
+``θ = (Fc, Fs, σ2) >= 0`` (the model is ``Fc (1 − E) + Fs E + σ2 a``). So every case is one
+non-negative problem, solved exactly by the kernels of
+:mod:`~smcdesign.identification._robust_ls` (a former version solved the two cones of
+"either" separately and kept the better: the same optimum at twice the cost). Everything
+returned is in the natural coordinates ``(Fc, Fs − Fc, σ2)`` (the middle one negative for a
+rising term).
 
 Also here: the data-support rule of the Stribeck term (:func:`support_floor`,
 :func:`isolated_slow_cluster`) — the lowest vs the data can support, and near-zero speeds cut
@@ -46,6 +50,19 @@ FloatArray = NDArray[np.float64]
 #: cvxpy statuses of a final solve that are accepted (anything else raises); only
 #: ``"optimal"`` counts as converged.
 _ACCEPTED_STATUS = ("optimal", "optimal_inaccurate")
+#: Grid cells on each side of the previous stage's vs that a later stage of a robust fit
+#: evaluates first (:func:`_profile_side`).
+BRACKET_CELLS = 2
+#: Robust final solves of more points than this are reduced to the points near the loss's
+#: kink (:meth:`_SideProblem._solve_reduced`); below, the full cvxpy problem is cheap.
+_REDUCE_MIN_N = 500
+#: Points within this fraction of the Huber threshold (L1: of the median |residual|) of the
+#: kink keep the exact loss in the reduced solve; the numpy optimum is accurate to far less.
+_ZONE_BAND = 0.01
+#: The reduction is not worth it when more than this fraction of points is near the kink.
+_REDUCE_MAX_EXACT = 0.25
+#: Slack of the zone check (residuals in units of the robust scale): cvxpy's tolerances.
+_ZONE_TOL = 1e-7
 #: Shapes of the Stribeck term a side may take.
 STRIBECK_CHOICES = ("either", "falling", "rising")
 #: A supporting speed sees at least this fraction of the Stribeck term's height:
@@ -94,15 +111,17 @@ class _SideProblem:
         self.scale = scale
         self.robust_scale = robust_scale
         self.stribeck = stribeck
-        self.branches = ("falling", "rising") if stribeck == "either" else (stribeck,)
-        # last branch θ of profile(), data units, per branch (warm starts)
+        # last θ of profile(), data units, per cone (warm starts)
         self._warm: dict[str, FloatArray] = {}
 
     # -- shared pieces ------------------------------------------------------------------
     def _design(self, vs: float, delta: float, branch: str) -> tuple[FloatArray, FloatArray]:
         e = stribeck(self.a, 0.0, 1.0, vs, delta)  # the Stribeck term's shape, exp(-|a/vs|^δ)
-        mid = e if branch == "falling" else 1.0 - e
-        X = np.column_stack([np.ones_like(self.a), mid, self.a])
+        if branch == "either":
+            X = np.column_stack([1.0 - e, e, self.a])
+        else:
+            mid = e if branch == "falling" else 1.0 - e
+            X = np.column_stack([np.ones_like(self.a), mid, self.a])
         norms = np.linalg.norm(X, axis=0)
         norms[norms == 0] = 1.0
         return X, norms
@@ -112,6 +131,8 @@ class _SideProblem:
         """Branch coordinates → (Fc, Fs − Fc, σ2)."""
         if branch == "falling":
             return th
+        if branch == "either":
+            return np.array([th[0], th[1] - th[0], th[2]])
         return np.array([th[0] + th[1], -th[1], th[2]])
 
     def _objective(self, r: FloatArray) -> float:
@@ -125,13 +146,8 @@ class _SideProblem:
     # -- numpy: profile evaluations -----------------------------------------------------
     def profile(self, vs: float, delta: float) -> tuple[float, FloatArray]:
         """Optimal objective and (Fc, Fs−Fc, σ2) in data units (numpy solver)."""
-        best: tuple[float, FloatArray] | None = None
-        for branch in self.branches:
-            obj, th = self._profile_branch(vs, delta, branch)
-            if best is None or obj < best[0]:
-                best = (obj, self._natural(th, branch))
-        assert best is not None
-        return best
+        obj, th = self._profile_branch(vs, delta, self.stribeck)
+        return obj, self._natural(th, self.stribeck)
 
     def _profile_branch(self, vs: float, delta: float, branch: str) -> tuple[float, FloatArray]:
         X, norms = self._design(vs, delta, branch)
@@ -171,51 +187,115 @@ class _SideProblem:
     def solve_status(self, vs: float, delta: float) -> tuple[float, FloatArray, str]:
         """:meth:`solve` and the cvxpy status (``"optimal"`` or ``"optimal_inaccurate"``).
 
-        Each allowed branch is a cvxpy problem built with constant data (it is solved once
-        per fit stage, and compiling a DPP version of the n-residual Huber problem costs far
-        more than building it afresh); the better one is returned. Raises
-        :class:`~smcdesign.errors.SolverError` (also a ``FloatingPointError``) when no branch
-        returns an accepted status.
+        The problem is built in cvxpy with constant data (it is solved once per fit stage,
+        and compiling a DPP version of the n-residual Huber problem costs far more than
+        building it afresh). Raises :class:`~smcdesign.errors.SolverError` (also a
+        ``FloatingPointError``) when cvxpy does not return an accepted status.
         """
-        best: tuple[float, FloatArray, str] | None = None
-        failed = ""
-        for branch in self.branches:
-            try:
-                obj, th, status = self._solve_branch(vs, delta, branch)
-            except FitSolverError as exc:
-                failed = str(exc)
-                continue
-            if best is None or obj < best[0]:
-                best = (obj, self._natural(th, branch), status)
-        if best is None:
-            raise FitSolverError(failed)
-        return best
+        obj, th, status = self._solve_branch(vs, delta, self.stribeck)
+        return obj, self._natural(th, self.stribeck), status
 
     def _solve_branch(self, vs: float, delta: float,
                       branch: str) -> tuple[float, FloatArray, str]:
-        import cvxpy as cp
-
         X, norms = self._design(vs, delta, branch)
         Xs = X / norms
         ys = self.y / self.scale
+        if self.loss != "ls" and self.a.size > _REDUCE_MIN_N:
+            reduced = self._solve_reduced(Xs, ys, vs, delta, branch)
+            if reduced is not None:
+                th_s, status = reduced
+                th = th_s / norms * self.scale
+                return self._objective((X @ th - self.y) / self.scale), th, status
+        th_s, status = self._cvxpy(Xs, ys, vs, None)
+        th = th_s / norms * self.scale
+        return self._objective((X @ th - self.y) / self.scale), th, status
+
+    def _cvxpy(self, Xs: FloatArray, ys: FloatArray, vs: float,
+               zones: tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray] | None,
+               ) -> tuple[FloatArray, str]:
+        """cvxpy solve of the branch problem on scaled columns ``Xs``, data ``ys``.
+
+        ``zones`` = (exact, quadratic, sign): only the points ``exact`` keep the loss
+        itself; of the others, ``quadratic`` ones enter as squares (the Huber loss inside
+        its threshold) and the rest linearly with their ``sign`` (L1, or the Huber loss
+        beyond it) — the loss's own pieces, so the objective equals the full one wherever
+        each point stays in its zone (see :meth:`_solve_reduced`).
+        """
+        import cvxpy as cp
+
         theta = cp.Variable(3, nonneg=True)
+        m = self.huber_m
         if self.loss == "ls":
             # reduced by QR to 3 residuals (same minimiser, objective differs by a constant)
             q, r = np.linalg.qr(Xs)
             obj = cp.sum_squares(r @ theta - q.T @ ys)
-        elif self.loss == "l1":
-            obj = cp.norm1(Xs @ theta - ys)
         else:
-            rs = self.robust_scale
-            obj = cp.sum(cp.huber((Xs / rs) @ theta - ys / rs, self.huber_m))  # type: ignore[arg-type]
+            rs = self.robust_scale if self.loss == "huber" else 1.0
+            A, b = Xs / rs, ys / rs
+            if zones is None:
+                exact = np.ones(b.size, bool)
+                quad = np.zeros(b.size, bool)
+                sign = np.zeros(b.size)
+            else:
+                exact, quad, sign = zones
+            terms = []
+            if exact.any():
+                res = A[exact] @ theta - b[exact]
+                terms.append(cp.norm1(res) if self.loss == "l1"
+                             else cp.sum(cp.huber(res, m)))  # type: ignore[arg-type]
+            if quad.any():
+                q, r = np.linalg.qr(A[quad])
+                terms.append(cp.sum_squares(r @ theta - q.T @ b[quad]))
+            lin = ~exact & ~quad
+            if lin.any():
+                weight = 2.0 * m if self.loss == "huber" else 1.0
+                terms.append(weight * ((sign[lin] @ A[lin]) @ theta))
+            obj = cp.sum(cp.hstack(terms)) if len(terms) > 1 else terms[0]
         prob = cp.Problem(cp.Minimize(obj))
         prob.solve(solver=self.solver)
         if theta.value is None or prob.status not in _ACCEPTED_STATUS:
             raise FitSolverError(
                 f"static fit: cvxpy/{self.solver} failed at vs={vs:g} ({prob.status})"
             )
-        th = np.maximum(np.asarray(theta.value, float), 0.0) / norms * self.scale
-        return self._objective((X @ th - self.y) / self.scale), th, str(prob.status)
+        return np.maximum(np.asarray(theta.value, float), 0.0), str(prob.status)
+
+    def _solve_reduced(self, Xs: FloatArray, ys: FloatArray, vs: float, delta: float,
+                       branch: str) -> tuple[FloatArray, str] | None:
+        """The robust (L1 or Huber) problem solved by cvxpy with the points far from the
+        loss's kink reduced to their piece; ``None`` when the zones do not hold.
+
+        The zones come from the numpy solution of the same problem (:meth:`profile`): a
+        point whose residual is farther than :data:`_ZONE_BAND` from the kink (0 for L1,
+        ±M for Huber) enters as its piece — a square inside, a linear term with its sign
+        outside — and is accumulated into 3 columns; the few points near the kink keep the
+        loss itself. The reduced objective is convex and equals the full one wherever every
+        point stays in its zone, and the pieces meet the loss with the same derivative at
+        the kink, so a cvxpy optimum that keeps every point in its zone satisfies the
+        optimality conditions of the full problem: it is the full problem's optimum (same
+        minimiser, same status), for the cost of a 3-variable solve. Otherwise the caller
+        solves the full problem.
+        """
+        _obj, th_np = self._profile_branch(vs, delta, branch)
+        norms = self._design(vs, delta, branch)[1]
+        rs = self.robust_scale if self.loss == "huber" else 1.0
+        r = (Xs @ (th_np * norms / self.scale) - ys) / rs
+        kink = self.huber_m if self.loss == "huber" else 0.0
+        dist = np.abs(r) - kink
+        exact = np.abs(dist) <= _ZONE_BAND * max(kink, float(np.median(np.abs(r))))
+        quad = ~exact & (dist < 0) if self.loss == "huber" else np.zeros(r.size, bool)
+        sign = np.sign(r)
+        if np.count_nonzero(exact) > _REDUCE_MAX_EXACT * r.size:
+            return None
+        try:
+            th_s, status = self._cvxpy(Xs, ys, vs, (exact, quad, sign))
+        except FitSolverError:  # e.g. unbounded: the zones are far off
+            return None
+        r_new = (Xs @ th_s - ys) / rs
+        tol = _ZONE_TOL * max(kink, 1.0)
+        lin = ~exact & ~quad
+        held = (np.all(np.abs(r_new[quad]) <= kink + tol)
+                and np.all(sign[lin] * r_new[lin] >= kink - tol))
+        return (th_s, status) if held else None
 
 
 @dataclass(frozen=True)
@@ -250,10 +330,29 @@ def _side_fit(sp: _SideProblem, th: FloatArray, vs: float, obj: float,
     )
 
 
-def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray) -> _SideFit:
-    """Profile the (numpy) optimum over log vs: grid, then bounded refinement."""
+def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray,
+                  around: float | None = None) -> _SideFit:
+    """Profile the (numpy) optimum over log vs: grid, then bounded refinement.
+
+    ``around``: a vs the optimum is expected near (that of the previous stage of a robust
+    fit): only the :data:`BRACKET_CELLS` grid points on each side of it are evaluated,
+    and the whole grid when the best of them is at the end of that bracket (the optimum
+    may lie beyond it).
+    """
     lg = np.log(grid)
-    vals = np.array([sp.profile(float(v), delta)[0] for v in grid])
+    vals = np.full(grid.size, np.inf)
+    if around is not None and around > 0:
+        k0 = int(np.argmin(np.abs(lg - math.log(around))))
+        lo_k, hi_k = max(k0 - BRACKET_CELLS, 0), min(k0 + BRACKET_CELLS, grid.size - 1)
+        for j in range(lo_k, hi_k + 1):
+            vals[j] = sp.profile(float(grid[j]), delta)[0]
+        k = int(np.argmin(vals))
+        if (k == lo_k and lo_k > 0) or (k == hi_k and hi_k < grid.size - 1):
+            around = None
+    if around is None:
+        for j in range(grid.size):
+            if not np.isfinite(vals[j]):
+                vals[j] = sp.profile(float(grid[j]), delta)[0]
     k = int(np.argmin(vals))
     edge = "low" if k == 0 else ("high" if k == grid.size - 1 else "")
     lo = lg[max(k - 1, 0)]

@@ -98,6 +98,9 @@ class DriveFitResult(FitResult):
         Samples used and samples in the data.
     cutoff_hz, deadband : float
         Filter cut-off [Hz] and dead-band [rad/s] used.
+    units : dict
+        Unit labels of ``time``, ``position``, ``force`` (the data's units row, else SI) and
+        of the ``inertia`` and ``viscous`` coefficients; used by the JSON and :meth:`plot`.
     success : bool
         Whether the linear least-squares solution is unique and finite: the column-scaled
         regressor has full rank (``numpy.linalg.lstsq``'s rank, tolerance
@@ -168,17 +171,20 @@ class DriveFitResult(FitResult):
     def plot(self, path: str | Path | None = None) -> Any:
         """Measured (filtered) and fitted torque and the residuals against time."""
         fig, (ax, axr) = new_figure(2, sharex=True)
-        ax.plot(self.time, self.force, ".", ms=2, label="torque (filtered)")
+        un = self.units
+        force = un.get("force", "N·m")
+        ax.plot(self.time, self.force, ".", ms=2, label="force (filtered)")
         ax.plot(self.time, self.predicted, ".", ms=1.5, label="fit")
-        ax.set_ylabel("torque [N·m]")
+        ax.set_ylabel(f"force [{force}]")
         ax.legend()
         axr.plot(self.time, self.residuals, ".", ms=2)
-        axr.set_ylabel("residual [N·m]")
-        axr.set_xlabel("time [s]")
+        axr.set_ylabel(f"residual [{force}]")
+        axr.set_xlabel(f"time [{un.get('time', 's')}]")
         p = self.params
         ax.set_title(
-            f"drive fit: J={p['inertia']:.4g} kg·m², b={p['viscous']:.3g}, "
-            f"Fc={p['coulomb']:.3g}, cond {self.condition_number:.3g}"
+            f"drive fit: J={p['inertia']:.4g} {un.get('inertia', 'kg·m²')}, "
+            f"b={p['viscous']:.3g} {un.get('viscous', '')}, "
+            f"Fc={p['coulomb']:.3g} {force}, cond {self.condition_number:.3g}"
         )
         for a in (ax, axr):
             a.grid(True, alpha=0.3)
@@ -563,10 +569,22 @@ class DriveFit(Estimator):
             deadband=float(db),
             processing=self.processing,
             decimation=int(k),
+            units=_drive_units(md),
             success=success,
             message=message + no_stderr,
             covariance=cov,
         )
+
+
+def _drive_units(data: MeasuredData) -> dict[str, str]:
+    """Unit labels of a drive fit: the SI defaults (screw coordinates) with the data's (a
+    units row) put in; ``inertia`` and ``viscous`` follow from them (force·time²/position,
+    force·time/position; ``kg`` and ``N·s/m`` for N, s, m)."""
+    units = data.unit_labels({"time": "s", "position": "rad", "force": "N·m"})
+    f, t, x = units["force"], units["time"], units["position"]
+    derived = {("N·m", "s", "rad"): ("kg·m²", "N·m·s/rad"), ("N", "s", "m"): ("kg", "N·s/m")}
+    inertia, viscous = derived.get((f, t, x), (f"{f}·{t}²/{x}", f"{f}·{t}/{x}"))
+    return {**units, "inertia": inertia, "viscous": viscous}
 
 
 def _status(names: list[str], Xs: FloatArray, rank: int, coef: FloatArray,

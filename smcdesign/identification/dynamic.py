@@ -24,43 +24,38 @@ Hessian, J the sensitivity of the simulated positions to the free parameters and
 initial state; when standard errors of the static parameters are supplied, their effect is
 propagated (``S Σ_static Sᵀ`` with ``S = −(JᵀJ)⁻¹ Jᵀ J_static``; see
 :mod:`smcdesign.identification.uncertainty`).
+
+Split by job: the guesses (:mod:`~smcdesign.identification._dynamic_guess`), the result
+(:mod:`~smcdesign.identification._dynamic_result`), the sample step and the IPOPT stop rule
+(:mod:`~smcdesign.identification._dynamic_model`); everything public is imported from here.
 """
+
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
 
 from smcdesign.errors import DataError, FitError
-from smcdesign.friction.lugre import PARAM_VECTOR_ORDER, LuGreParams, lugre_rhs
-from smcdesign.identification._common import (
-    VERSION,
-    FitSolverError,
-    fit_metrics,
-    new_figure,
-    save_or_return,
-    warn,
-    write_json,
-)
-from smcdesign.identification.base import Choice, Estimator, FitResult, Integer, Real
-from smcdesign.identification.data import MeasuredData, as_measured
+from smcdesign.friction.lugre import PARAM_VECTOR_ORDER, LuGreParams
+from smcdesign.identification._common import FitSolverError, fit_metrics, warn
+from smcdesign.identification._dynamic_guess import initial_guess
+from smcdesign.identification._dynamic_model import _StallStop, _step_function
+from smcdesign.identification._dynamic_result import DynamicFrictionResult, _dynamic_units
+from smcdesign.identification.base import Choice, Estimator, Integer, Real
+from smcdesign.identification.data import MeasuredData
 from smcdesign.identification.static import StaticFrictionParams
 from smcdesign.identification.uncertainty import (
     covariance_from_jacobian,
     propagate_fixed_parameters,
     stderr_from_covariance,
 )
-from smcdesign.sim.integrators import rk4
 
 __all__ = ["DynamicFrictionFit", "DynamicFrictionResult", "initial_guess"]
 
@@ -72,275 +67,6 @@ FREEABLE = PARAM_VECTOR_ORDER
 
 def _static_vector(static: StaticFrictionParams, sigma0: float, sigma1: float) -> FloatArray:
     return static.to_lugre(sigma0, sigma1).as_vector()
-
-
-# ---------------------------------------------------------------------------------------
-# physically derived initial guesses
-# ---------------------------------------------------------------------------------------
-def _plateaus(u: FloatArray, min_len: int) -> list[tuple[int, int]]:
-    """Index ranges [a, b) where the input is constant for at least ``min_len`` samples."""
-    scale = float(np.max(np.abs(u))) or 1.0
-    change = np.flatnonzero(np.abs(np.diff(u)) > 1e-9 * scale) + 1
-    edges = np.concatenate([[0], change, [u.size]])
-    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)
-            if b - a >= min_len]
-
-
-def _sigma0_from_plateaus(
-    u: FloatArray, theta: FloatArray, static: StaticFrictionParams, min_len: int
-) -> tuple[float | None, list[tuple[int, int]]]:
-    plats = _plateaus(u, min_len)
-    est = []
-    for (a0, b0), (a1, b1) in zip(plats[:-1], plats[1:], strict=True):
-        if a1 != b0 and a1 - b0 > min_len:  # not adjacent: something in between (a ramp)
-            continue
-        f_r, f = float(u[a0]), float(u[a1])
-        th_r = float(np.mean(theta[b0 - max(2, (b0 - a0) // 3):b0]))
-        th = float(np.mean(theta[b1 - max(2, (b1 - a1) // 3):b1]))
-        dth = th - th_r
-        if f == f_r or dth == 0 or np.sign(dth) != np.sign(f - f_r):
-            continue
-        if f > f_r:
-            g = static.fs
-            num, den = g - f_r, g - f
-        else:
-            g = static.side(True)[1]
-            num, den = g + f_r, g + f
-        if num > 0 and den > 0 and abs(f) < g and abs(f_r) < g:
-            est.append(g * math.log(num / den) / abs(dth))
-        else:
-            est.append(abs(f - f_r) / abs(dth))
-    return (float(np.median(est)) if est else None), plats
-
-
-def _second_order_fit(
-    t: FloatArray, theta: FloatArray, k0: int, k1: int
-) -> tuple[float, float] | None:
-    """(ωn, ζ) of a 2nd-order step response fitted to θ over samples [k0, k1)."""
-    tt = t[k0:k1] - t[k0]
-    y = theta[k0:k1]
-    y0 = float(np.mean(theta[max(0, k0 - 5):k0 + 1]))
-    yf = float(np.mean(y[-max(3, y.size // 4):]))
-    if yf == y0 or tt.size < 10:
-        return None
-
-    def model(q: FloatArray) -> FloatArray:
-        wn, zeta, dy, off = math.exp(q[0]), q[1], q[2], q[3]
-        if zeta < 1:
-            wd = wn * math.sqrt(1 - zeta**2)
-            resp = 1 - np.exp(-zeta * wn * tt) * (
-                np.cos(wd * tt) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * tt)
-            )
-        else:
-            s1 = -wn * (zeta - math.sqrt(zeta**2 - 1))
-            s2 = -wn * (zeta + math.sqrt(zeta**2 - 1))
-            if abs(s1 - s2) < 1e-12 * wn:
-                resp = 1 - (1 - s1 * tt) * np.exp(s1 * tt)
-            else:
-                resp = 1 + (s2 * np.exp(s1 * tt) - s1 * np.exp(s2 * tt)) / (s1 - s2)
-        return np.asarray(off + dy * resp, dtype=float)
-
-    # time to 63 % of the final value as the first ωn guess
-    frac = (y - y0) / (yf - y0)
-    k63 = int(np.argmax(frac > 0.63)) or 1
-    wn0 = 1.5 / max(tt[k63], tt[1])
-    best = None
-    for z0 in (0.2, 0.5, 0.9):
-        try:
-            sol = least_squares(
-                lambda q: model(q) - y,
-                np.array([math.log(wn0), z0, yf - y0, y0]),
-                bounds=([-np.inf, 0.01, -np.inf, -np.inf], [np.inf, 5.0, np.inf, np.inf]),
-            )
-        except ValueError:  # pragma: no cover - degenerate data
-            continue
-        if best is None or sol.cost < best.cost:
-            best = sol
-    if best is None or not best.success:
-        return None
-    return math.exp(best.x[0]), float(best.x[1])
-
-
-def initial_guess(
-    data: MeasuredData | Mapping[str, ArrayLike],
-    static: StaticFrictionParams,
-    inertia: float,
-    *,
-    min_plateau: int = 20,
-) -> dict[str, float]:
-    """Physically derived σ0 [N·m/rad] and σ1 [N·m·s/rad] guesses from presliding data.
-
-    See the module docstring. Falls back to ``range(u)/range(θ)`` for σ0 when the input has
-    no plateaus, and to a damping ratio of 0.5 for σ1 when no step response can be fitted.
-    """
-    md = as_measured(data, ("time", "input", "position"))
-    t, u, th = md["time"], md["input"], md["position"]
-    s0, plats = _sigma0_from_plateaus(u, th, static, min_plateau)
-    if s0 is None or not math.isfinite(s0) or s0 <= 0:
-        rng_th = float(np.ptp(th))
-        s0 = float(np.ptp(u)) / rng_th if rng_th > 0 else 1.0
-        s0 = max(s0, 1e-12)
-    s1 = None
-    # largest step between adjacent plateaus
-    steps = [(abs(float(u[a1] - u[b0 - 1])), a1, b1)
-             for (_a0, b0), (a1, b1) in zip(plats[:-1], plats[1:], strict=True) if a1 == b0]
-    if steps:
-        _, k0, k1 = max(steps)
-        fitted = _second_order_fit(t, th, k0, k1)
-        if fitted is not None:
-            wn, zeta = fitted
-            s1 = 2 * zeta * wn * inertia - static.sigma2
-    if s1 is None or not math.isfinite(s1) or s1 <= 0:
-        s1 = 2 * 0.5 * math.sqrt(s0 * inertia)
-    return {"sigma0": float(s0), "sigma1": float(s1)}
-
-
-# ---------------------------------------------------------------------------------------
-# result
-# ---------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class DynamicFrictionResult(FitResult):
-    """Result of a dynamic friction fit (maps to the ``dynamic-friction-fit`` JSON).
-
-    Attributes
-    ----------
-    params : LuGreParams
-        Complete LuGre set (static part as given unless freed).
-    stderr : dict of str to float
-        Standard errors of the free parameters (including propagated static uncertainty).
-    stderr_conditional : dict of str to float
-        Standard errors conditional on the fixed parameters being exact.
-    free : tuple of str
-        Names of the estimated parameters.
-    inertia : float
-        The given inertia [kg·m²].
-    time, input, position, predicted : ndarray
-        Data [s], [N·m], measured and simulated position [rad].
-    residuals : ndarray
-        ``position − predicted`` [rad].
-    rmse, r2 : float
-        Position RMSE [rad] and R².
-    n : int
-        Number of samples.
-    initial_guess : dict
-        Starting values of the free parameters.
-    iterations : int
-        IPOPT iterations.
-    solve_time : float
-        Wall time of the NLP solve [s].
-    drift : float
-        Estimated linear drift of the position sensor [rad/s] (0 unless ``drift``);
-        included in ``predicted``.
-    offset : float
-        Position offset removed before solving (the first sample) [rad]; ``predicted``
-        includes it.
-    success : bool
-        Whether IPOPT converged: ``Solve_Succeeded``, or (the problem is non-smooth at
-        rest) ``Solved_To_Acceptable_Level`` / ``Search_Direction_Becomes_Too_Small`` / a
-        flat objective over the last 5 iterations with the shooting gaps below 1e-6. False
-        when IPOPT stopped at its iteration limit (``max_iter``; the fit returns the last
-        iterate when its trajectory is continuous, and raises otherwise, as for any other
-        IPOPT failure) or the simulated positions are not finite.
-    message : str
-        IPOPT's return status and iteration count, and why the fit is not converged.
-    covariance : ndarray or None
-        Covariance of the free parameters (order of ``free`` = :attr:`param_names`):
-        Gauss-Newton ``s² (JᵀJ)⁻¹`` (initial state marginalised out), plus the propagated
-        static uncertainty when static standard errors were given (as ``stderr``).
-    """
-
-    params: LuGreParams
-    stderr: Mapping[str, float]
-    stderr_conditional: Mapping[str, float]
-    free: tuple[str, ...]
-    inertia: float
-    time: FloatArray
-    input: FloatArray
-    position: FloatArray
-    predicted: FloatArray
-    residuals: FloatArray
-    rmse: float
-    r2: float
-    n: int
-    initial_guess: Mapping[str, float]
-    iterations: int
-    solve_time: float
-    drift: float = 0.0
-    offset: float = 0.0
-    units: Mapping[str, str] = dataclasses.field(
-        default_factory=lambda: {"time": "s", "position": "rad", "velocity": "rad/s",
-                                 "force": "N·m"}
-    )
-
-    KIND = "dynamic-friction-fit"
-
-    def interval(self, name: str, k: float = 3.0) -> tuple[float, float]:
-        """``value ± k·stderr`` of a free parameter."""
-        val = getattr(self.params, name)
-        return (val - k * self.stderr[name], val + k * self.stderr[name])
-
-    def to_dict(self) -> dict[str, Any]:
-        """The fit JSON structure (``covariance`` rows/columns in the ``stderr`` key order)."""
-        p = self.params
-        out: dict[str, Any] = {
-            "kind": self.KIND,
-            "smcdesign": VERSION,
-            "units": dict(self.units),
-            "params": {
-                "fc": p.fc, "fs": p.fs, "vs": p.vs, "sigma2": p.sigma2, "delta": p.delta,
-                "sigma0": p.sigma0, "sigma1": p.sigma1,
-            },
-        }
-        if p.asymmetric:
-            out["params_negative"] = {
-                "fc": p.fc_negative, "fs": p.fs_negative, "vs": p.vs_negative,
-                "sigma2": p.sigma2_negative,
-            }
-        out["stderr"] = {k: float(v) for k, v in self.stderr.items()}
-        out["fit"] = {
-            "rmse": self.rmse, "r2": self.r2, "n": self.n, "free": list(self.free),
-            "inertia": self.inertia, "iterations": self.iterations,
-            "initial_guess": dict(self.initial_guess),
-            "drift": self.drift, "offset": self.offset, "solve_time": self.solve_time,
-        }
-        out.update(self._status_dict())
-        return out
-
-    def save(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON (atomic)."""
-        return write_json(path, self.to_dict())
-
-    def plot(self, path: str | Path | None = None) -> Any:
-        """Measured and simulated position, input torque and residuals against time."""
-        fig, (ax, axu, axr) = new_figure(3, sharex=True)
-        ax.plot(self.time, self.position, ".", ms=2, label="measured")
-        ax.plot(self.time, self.predicted, "-", lw=1, label="model")
-        ax.set_ylabel("position [rad]")
-        ax.legend()
-        axu.step(self.time, self.input, where="post")
-        axu.set_ylabel("torque [N·m]")
-        axr.plot(self.time, self.residuals, ".", ms=2)
-        axr.set_ylabel("residual [rad]")
-        axr.set_xlabel("time [s]")
-        ax.set_title(
-            f"dynamic fit: σ0={self.params.sigma0:.4g}, σ1={self.params.sigma1:.4g}, "
-            f"RMSE {self.rmse:.3g} rad"
-        )
-        for a in (ax, axu, axr):
-            a.grid(True, alpha=0.3)
-        return save_or_return(fig, path)
-
-
-# ---------------------------------------------------------------------------------------
-# estimator
-# ---------------------------------------------------------------------------------------
-def _rk4(f: ca.Function, x: Any, u: Any, h: Any, p: Any, n: int) -> Any:
-    """``n`` substeps of the engine's RK4 (:func:`smcdesign.sim.integrators.rk4`) over ``h``
-    with the input ``u`` held and the parameters ``p`` symbolic."""
-    hs = h / n
-    for _ in range(n):
-        x = rk4(lambda xx: f(xx, u, p), x, hs)
-    return x
 
 
 class DynamicFrictionFit(Estimator):
@@ -567,19 +293,8 @@ class DynamicFrictionFit(Estimator):
         substeps = self.substeps or self._default_substeps(p_base, J, float(np.max(h)))
 
         # --- symbolic model -----------------------------------------------------------
-        x = ca.SX.sym("x", 3)
-        us = ca.SX.sym("u")
+        step = _step_function(J, substeps, None if "delta" in free else float(base["delta"]))
         ps = ca.SX.sym("p", 11)
-        # a fixed δ enters as a number: CasADi's derivative of |v|**δ with respect to a
-        # symbolic δ is log(0)·0 = NaN at rest, and δ = 2 then uses the smooth form (v/vs)²
-        i_delta = PARAM_VECTOR_ORDER.index("delta")
-        plist: list[Any] = [ps[i] for i in range(11)]
-        if "delta" not in free:
-            plist[i_delta] = float(base["delta"])
-        dz, fr = lugre_rhs(x[2], x[1], plist)
-        f = ca.Function("f", [x, us, ps], [ca.vertcat(x[1], (us - fr) / J, dz)])
-        hs = ca.SX.sym("h")
-        step = ca.Function("step", [x, us, hs, ps], [_rk4(f, x, us, hs, ps, substeps)])
 
         # scaling: presliding range and its natural frequency
         s0g, fsg = float(p_base[0]), max(static.fs, static.side(True)[1])
@@ -636,13 +351,25 @@ class DynamicFrictionFit(Estimator):
         g = ca.vec(Xend[:, : K - 1] - Xs[:, 1:])
         wvar = ca.veccat(xi, dr, Xs)
 
-        # initial nodes from the data: θ measured, ω by differences, z ≈ u / σ0 (clipped)
+        # initial nodes: the model with the guessed parameters simulated on the input from
+        # rest at the first sample (z ≈ u / σ0, clipped), so that the shooting gaps start
+        # at 0. Nodes from the data (θ measured, ω by differences) leave gaps that IPOPT's
+        # first steps close with huge moves, into parameters and states where the RK4
+        # overflows ("NaN detected" warnings, twice as many iterations); they are the
+        # fall-back when the simulation is not finite.
         th_s = np.convolve(th, np.ones(5) / 5, mode="same")
         om = np.gradient(th_s, t)
         zmax = 0.95 * min(static.fs, static.side(True)[1]) / s0g
         z0 = np.clip(u / s0g, -zmax, zmax)
         nodes = np.arange(K) * M
         X0 = np.vstack([th[nodes], om[nodes], z0[nodes]]) / xsc[:, None]
+        start_x = np.array([th[0], 0.0, z0[0] if self.estimate_initial_state else 0.0])
+        with np.errstate(all="ignore"):
+            guessed = np.asarray(step.mapaccum("guess", n - 1)(
+                ca.DM(start_x), ca.DM(u[None, :-1]), ca.DM(h[None, :-1]),
+                ca.repmat(ca.DM(p_base), 1, n - 1)))
+        if np.all(np.isfinite(guessed)):
+            X0 = np.column_stack([start_x, guessed])[:, nodes] / xsc[:, None]
         nx = nf + nd
         lbx = -np.inf * np.ones(nx + 3 * K)
         ubx = np.inf * np.ones(nx + 3 * K)
@@ -680,6 +407,8 @@ class DynamicFrictionFit(Estimator):
                 ["x", "p", "lam_f", "lam_g"],
                 ["hess_gamma_x_x"],
             )
+        stall = _StallStop(wvar.size1(), g.size1(), nf)
+        opts["iteration_callback"] = stall
         solver = ca.nlpsol("dynfit", "ipopt", {"x": wvar, "f": obj, "g": g}, opts)
         t0 = time.perf_counter()
         sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
@@ -689,9 +418,10 @@ class DynamicFrictionFit(Estimator):
         wopt = np.asarray(sol["x"]).ravel()
         gviol = float(np.max(np.abs(np.asarray(sol["g"])))) if K > 1 else 0.0
         # |v| and sign(v) make the problem non-smooth at rest: a search direction that
-        # becomes too small at a feasible point is the converged solution
-        hist = list(stats.get("iterations", {}).get("obj", []))[-5:]
-        stalled = len(hist) == 5 and (max(hist) - min(hist)) <= 1e-9 * max(abs(hist[-1]), 1e-300)
+        # becomes too small at a feasible point is the converged solution, and so is an
+        # iterate that only chatters (objective and parameters flat over the last
+        # iterations, trajectory continuous: _StallStop ends the solve there)
+        stalled = stall.stalled
         converged = bool(stats.get("success", False)) or (
             (status in ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
              or stalled)
@@ -705,7 +435,7 @@ class DynamicFrictionFit(Estimator):
             if status != "Solve_Succeeded":
                 message += (f" (accepted as converged: the problem is non-smooth at rest; "
                             f"shooting gaps {gviol:.1e} < 1e-6"
-                            f"{', objective flat over 5 iterations' if stalled else ''})")
+                            f"{', ' + _StallStop.WHAT if stalled else ''})")
         elif budget:
             warn(f"dynamic fit: IPOPT ran out of its time budget ({self.time_budget:g} s CPU)")
             success = False
@@ -809,10 +539,48 @@ class DynamicFrictionFit(Estimator):
             solve_time=solve_time,
             drift=drift,
             offset=th_ref,
+            units=_dynamic_units(md),
             success=success,
             message=message,
             covariance=cov_free,
         )
+
+    def _observed_and_predicted(self, data: MeasuredData) -> tuple[FloatArray, FloatArray]:
+        """Measured position of ``data`` and the fitted model's simulation of it (compare()).
+
+        The fitted LuGre drive is simulated on the record's input (held over each sample,
+        the fit's substepped RK4) from rest, ``θ̇(0) = z(0) = 0`` (a validation record
+        starts at rest); as in the fit's objective, the sensor's position offset (with
+        ``estimate_initial_state``; else the first sample) and its linear drift (with
+        ``drift``) are the record's own and are fitted to it by linear least squares —
+        nothing of the friction is refitted.
+        """
+        res: DynamicFrictionResult = self.result_  # type: ignore[assignment]
+        t = np.asarray(data["time"], float)
+        u = np.asarray(data["input"], float)
+        th = np.asarray(data["position"], float)
+        n = t.size
+        dt = np.diff(t)
+        h = np.concatenate([dt, [float(np.median(dt))]])
+        pnum = res.params.as_vector()
+        substeps = self.substeps or self._default_substeps(pnum, res.inertia, float(np.max(h)))
+        step = _step_function(res.inertia, substeps, float(res.params.delta))
+        sim = step.mapaccum("sim", n - 1)
+        traj = sim(ca.DM.zeros(3), ca.DM(u[None, :-1]), ca.DM(h[None, :-1]),
+                   ca.repmat(ca.DM(pnum), 1, n - 1))
+        pred = np.concatenate([[0.0], np.asarray(traj[0, :]).ravel()])
+        cols = []
+        if self.estimate_initial_state:
+            cols.append(np.ones(n))
+        if self.drift:
+            cols.append(t - t[0])
+        if cols:
+            A = np.column_stack(cols)
+            coef, *_ = np.linalg.lstsq(A, th - pred, rcond=None)
+            pred = pred + A @ coef
+        if not self.estimate_initial_state:
+            pred = pred + th[0]
+        return th, pred
 
     def _static_stderr_vector(self, free: tuple[str, ...]) -> dict[str, float]:
         if not self.static_stderr:

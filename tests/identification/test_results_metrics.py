@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from smcdesign.identification import StaticFrictionFit, StaticFrictionParams
-from smcdesign.identification.base import FitResult
+from smcdesign.identification.base import Estimator, FitResult
 from smcdesign.identification.dynamic import DynamicFrictionFit
 from smcdesign.identification.uncertainty import (
     correlation_from_covariance,
@@ -127,7 +127,14 @@ def test_compare_before_fit_and_without_a_predictor():
 
     with pytest.raises(NotFittedError):
         StaticFrictionFit().compare(_map(1))
-    est = DynamicFrictionFit(TRUTH, 1.0)
+    with pytest.raises(NotFittedError):
+        DynamicFrictionFit(TRUTH, 1.0).compare(
+            {"time": np.arange(5.0), "input": np.zeros(5), "position": np.zeros(5)})
+
+    class _NoPredictor(Estimator):  # an estimator that does not override the predictor
+        _signals = ("y",)
+
+    est = _NoPredictor()
     est.__dict__.update({a: None for a in est._fitted_attributes()})  # as if fitted
-    with pytest.raises(NotImplementedError, match="DynamicFrictionFit cannot predict"):
-        est.compare({"time": np.arange(5.0), "input": np.zeros(5), "position": np.zeros(5)})
+    with pytest.raises(NotImplementedError, match="_NoPredictor cannot predict"):
+        est.compare({"y": np.zeros(5)})

@@ -228,16 +228,12 @@ def _big_map(seed: int, n_per_side: int = 5000):
     return {"velocity": v, "force": f}
 
 
-def test_robust_fit_of_10000_points_is_fast_and_robust():
-    import time
-
+def test_robust_fit_of_10000_points_is_robust():
+    # its time is measured by benchmarks/bench_identification.py (tests do not time): the
+    # vs search runs on the numpy kernels, cvxpy solves only the final problems, reduced to
+    # the points near the loss's kink
     data = _big_map(0)
-    t0 = time.perf_counter()
     fit = StaticFrictionFit(asymmetric=True, robust=True).fit(data)
-    elapsed = time.perf_counter() - t0
-    # formerly 20–50 s (a cvxpy solve of the 5000-residual Huber problem per vs point),
-    # now ≈ 1 s: the vs search runs on numpy IRLS, cvxpy solves only the final problems
-    assert elapsed < 10.0, elapsed
     for k, e in _rel_errors(fit.params_).items():
         assert e < 0.2 * _tol(k), (k, e)
     plain = StaticFrictionFit(asymmetric=True).fit(data)
