@@ -1,23 +1,35 @@
-"""Benchmark: the compiled closed loop (ClosedLoop.run) against the same loop in scipy.
+"""Benchmark: the closed-loop engine (ClosedLoop.run) against what a user would otherwise write.
 
-The loop: the testbed's true two-mass plant, the causal variable-gain SMC with its Kalman
-front end, the rig's instruments (1.24 nm quantization, 0.5 nm noise, one-sample delay,
-±10 V DAC), a 1 µm 2 Hz sine, 1 s at 5 kHz.
+The loop: the bundled rig's true two-mass plant, the causal variable-gain SMC with its
+Kalman front end, the rig's instruments (quantization, noise, one-sample delay, ±10 V DAC), a
+1 µm 2 Hz sine at 5 kHz. Three implementations, timed in ONE process, interleaved (engine,
+scipy, python-control, engine on CasADi's VM; repeated, medians), in CPU time
+(``time.process_time``: the machine is shared):
 
-* engine: ``ClosedLoop.run`` (one CasADi ``mapaccum``; plant by substepped RK4);
-* scipy:  a Python loop per sample — quantized noisy measurement, ``controller.step``
-  (numeric), delay and DAC clip, then ``solve_ivp`` over the sample with the held torque
-  and ``plant.dynamics`` as right-hand side (RK45, restarted every sample since the input
-  is discontinuous there).
+* engine:  ``ClosedLoop(jit=True).run`` — one ``mapaccum`` of the loop step compiled to C
+  (:mod:`smcdesign.sim.compiled`, on-disk cache; the first call pays the compiler once per
+  install), plant by RK4 substeps from the speed rule with refinement at reversals;
+* scipy:   a Python loop per sample — quantized noisy measurement, ``controller.step``, delay
+  and DAC clip, then ``solve_ivp`` (RK45, restarted every sample: the input is
+  discontinuous there) over the sample with ``plant.dynamics``;
+* python-control: the same loop as a discrete-time ``nlsys`` interconnect (plant ZOH update
+  = the engine's own plant step evaluated per sample, so its accuracy is the engine's;
+  DAC/delay; controller with the sensor), run by ``input_output_response``.
 
-Accuracy is measured on a replay (the closed loop's switching makes trajectories of two
-different integrators drift apart by whole quantization counts, which says nothing about
-either): the engine's applied-torque sequence is integrated open loop by the engine's RK4
-step, by RK45 at the benchmark tolerances, and by DOP853 at rtol 1e-12 as the reference;
-the maximum slide-position error of each is printed. RK45's tolerances were chosen so its
-error is of the same order as the engine's.
+The slow ones run a shorter horizon (``--scipy-duration``, ``--control-duration``); all rates
+are CPU seconds per simulated second.
 
-Run:  python benchmarks/bench_closed_loop.py [--duration 1.0] [--repeat 5]
+Accuracy (equal accuracy is the point of the ratios): the applied torque sequence of the
+engine's run is replayed open loop by DOP853 at rtol 1e-12 (the reference) and by RK45 at
+the scipy loop's tolerances; printed: the maximum slide-position error of the engine's *own*
+closed-loop trajectory and of the RK45 replay against the reference over
+``--accuracy-duration``; and the largest difference between the python-control loop and the
+engine (same arithmetic: rounding only).
+
+The last lines are the targets, ``target: realtime_factor = NUMBER x (goal >= 300)`` and
+``target: vs_scipy_loop = NUMBER x (goal >= 1000)``.
+
+Run:  python benchmarks/bench_closed_loop.py [--duration 1.0] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -25,25 +37,28 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from smcdesign.rig import Testbed
-from smcdesign.sim import Simulator
+from smcdesign.sim import ClosedLoop
+from smcdesign.sim.integrators import refined_step
 from smcdesign.sim.references import Sine
 
-#: State scales of the two-mass plant [θ rad, ω rad/s, x1 m, v1 m/s, x2 m, v2 m/s, z rad]
-#: for a 1 µm motion (θ = x/l_p ~ 1e-3 rad); absolute tolerances are relative to these.
-SCALE = np.array([1e-3, 1e-2, 1e-6, 1e-5, 1e-6, 1e-5, 1e-3])
+#: State scales of the two-mass plant [θ rad, ω rad/s, x1 m, v1 m/s, x2 m, v2 m/s, z rad,
+#: (τ s)] for a 1 µm motion (θ = x/l_p ~ 1e-3 rad); absolute tolerances are relative to these.
+SCALE = np.array([1e-3, 1e-2, 1e-6, 1e-5, 1e-6, 1e-5, 1e-3, 1.0])
 RK45_RTOL = 1e-8
-RK45_ATOL = 1e-8 * SCALE
 REF_RTOL = 1e-12
-REF_ATOL = 1e-15 * SCALE
 
 
-def scipy_closed_loop(loop, reference, n: int, seed: int, method: str = "RK45",
-                      rtol: float = RK45_RTOL, atol=RK45_ATOL) -> dict[str, np.ndarray]:
+def _atol(nx: int, factor: float) -> np.ndarray:
+    return factor * SCALE[:nx]
+
+
+def scipy_closed_loop(loop: ClosedLoop, reference: Any, n: int, seed: int) -> dict[str, Any]:
     """The loop of :mod:`smcdesign.sim.closedloop`, sample by sample, plant by solve_ivp."""
     plant, ctrl, ins, T = loop.plant, loop.controller, loop.instruments, loop.T
     tk = T * np.arange(n)
@@ -52,8 +67,9 @@ def scipy_closed_loop(loop, reference, n: int, seed: int, method: str = "RK45",
              if ins.noise_std > 0 else np.zeros(n))
     x = plant.initial_state()
     xc = ctrl.initial_state(float(plant.output(x)[0]))
-    v_pend, q, k_u = 0.0, ins.quantization, plant.mech.k_u
-    xs, vs = np.empty((n + 1, plant.nx)), np.empty(n)
+    v_pend, q, k_u = 0.0, ins.quantization, plant.actuator_gain
+    atol = _atol(plant.nx, RK45_RTOL)
+    xs = np.empty((n + 1, plant.nx))
     xs[0] = x
     nfev = 0
     for k in range(n):
@@ -64,16 +80,64 @@ def scipy_closed_loop(loop, reference, n: int, seed: int, method: str = "RK45",
         v = min(ins.u_max, max(-ins.u_max, v))
         v_app = v_pend if ins.delay == 1 else v
         v_pend = v
-        sol = solve_ivp(plant.dynamics, (tk[k], tk[k] + T), x, method=method, rtol=rtol,
+        sol = solve_ivp(plant.dynamics, (tk[k], tk[k] + T), x, method="RK45", rtol=RK45_RTOL,
                         atol=atol, args=([k_u * v_app],))
         x = sol.y[:, -1]
         nfev += sol.nfev
         xs[k + 1] = x
-        vs[k] = v
-    return {"x": xs, "v_cmd": vs, "nfev": np.array(nfev)}
+    return {"x": xs, "nfev": nfev}
 
 
-def replay(plant, T: float, torque: np.ndarray, method: str, rtol: float, atol) -> np.ndarray:
+def control_loop(loop: ClosedLoop, reference: Any, n: int, seed: int) -> np.ndarray:
+    """The same loop as a python-control discrete ``nlsys`` interconnect; returns y (the
+    measured position) per sample."""
+    import control as ct
+
+    plant, ctrl, ins, T = loop.plant, loop.controller, loop.instruments, loop.T
+    n_sub = loop.run_substeps(reference.evaluate(T * np.arange(n))[1])
+    levels = loop.levels_for(n_sub)
+    step = refined_step(plant, T, n_sub, levels) if levels is not None else None
+    k_u, q, u_max = plant.actuator_gain, ins.quantization, ins.u_max
+
+    def plant_upd(t, x, u, p):
+        return np.asarray(step(x, k_u * u[0])).ravel()
+
+    def plant_out(t, x, u, p):
+        return [float(plant.h(x)[0])]
+
+    psys = ct.nlsys(plant_upd, plant_out, dt=T, inputs=["v_app"], outputs=["x2"],
+                    states=plant.nx, name="plant")
+    dac = ct.nlsys(lambda t, x, u, p: [min(u_max, max(-u_max, u[0]))],
+                   lambda t, x, u, p: [x[0]], dt=T, inputs=["v_cmd"], outputs=["v_app"],
+                   states=1, name="dac")
+
+    def measure(u):
+        y = u[0] + u[1]
+        return q * np.floor(y / q + 0.5) if q > 0 else y
+
+    def ctrl_upd(t, x, u, p):
+        return ctrl.step(x, measure(u), u[2:5])[0]
+
+    def ctrl_out(t, x, u, p):
+        return [ctrl.step(x, measure(u), u[2:5])[1]]
+
+    csys = ct.nlsys(ctrl_upd, ctrl_out, dt=T, inputs=["x2", "noise", "r", "rd", "rdd"],
+                    outputs=["v_cmd"], states=max(ctrl.nc, 1), name="controller")
+    sys = ct.interconnect([psys, dac, csys], inputs=["noise", "r", "rd", "rdd"],
+                          outputs=["x2", "v_cmd"])
+    tk = T * np.arange(n)
+    noise = (np.random.default_rng(seed).normal(0.0, ins.noise_std, n)
+             if ins.noise_std > 0 else np.zeros(n))
+    U = np.vstack([noise, np.vstack(reference.evaluate(tk))])
+    x0 = np.concatenate([plant.initial_state(), [0.0],
+                         ctrl.initial_state(float(plant.output(plant.initial_state())[0]))])
+    resp = ct.input_output_response(sys, tk, U, x0)
+    x2 = np.asarray(resp.outputs)[0]
+    return np.asarray(measure(np.vstack([x2, noise])))
+
+
+def replay(plant: Any, T: float, torque: np.ndarray, method: str, rtol: float,
+           atol: np.ndarray) -> np.ndarray:
     """Open-loop integration of a held torque sequence by solve_ivp, restarted per sample."""
     x = plant.initial_state()
     xs = [x]
@@ -85,78 +149,97 @@ def replay(plant, T: float, torque: np.ndarray, method: str, rtol: float, atol) 
     return np.array(xs)
 
 
+def _cpu(fn: Any) -> tuple[float, Any]:
+    t0 = time.process_time()
+    out = fn()
+    return time.process_time() - t0, out
+
+
 def main(argv: list[str] | None = None) -> dict[str, float]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
-    ap.add_argument("--repeat", type=int, default=5, help="engine repetitions (median)")
+    ap.add_argument("--duration", type=float, default=1.0, help="engine run [s]")
+    ap.add_argument("--scipy-duration", type=float, default=0.05, help="scipy loop run [s]")
+    ap.add_argument("--control-duration", type=float, default=0.05,
+                    help="python-control loop run [s]")
+    ap.add_argument("--accuracy-duration", type=float, default=0.2,
+                    help="horizon of the DOP853 replay [s]")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved repetitions (median)")
     args = ap.parse_args(argv)
 
     tb = Testbed.load()
     ref = Sine(1e-6, 2.0)
     seed = tb.instruments.seed
+    ctrl = tb.smc()
+    loop = ClosedLoop(tb.true_plant(), ctrl, tb.instruments, jit=True)
+    vm = ClosedLoop(tb.true_plant(), ctrl, tb.instruments, jit=False)
+    T = loop.T
+    n = int(round(args.duration / T))
+    n_sp = int(round(args.scipy_duration / T))
+    n_ct = int(round(args.control_duration / T))
 
-    # engine ------------------------------------------------------------------------------
-    t0 = time.perf_counter()
-    loop = tb.closed_loop(tb.smc())
-    res = loop.run(args.duration, ref)  # includes building and first evaluation
-    t_first = time.perf_counter() - t0
-    n = res.u.size
-    times = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        res = loop.run(args.duration, ref)
-        times.append(time.perf_counter() - t0)
-    t_engine = statistics.median(times)
+    t_first, res = _cpu(lambda: loop.run(args.duration, ref))  # build (+ compile once)
+    vm.run(args.duration, ref)
+    compiled = "External" in str(loop.compiled_step(loop.last_substeps))
+    eng, vms, sps, cts = [], [], [], []
+    y_ct = None
+    for _ in range(args.repeat):  # interleaved: the same load for all of them
+        t, res = _cpu(lambda: loop.run(args.duration, ref))
+        eng.append(t / args.duration)
+        t, sp = _cpu(lambda: scipy_closed_loop(loop, ref, n_sp, seed))
+        sps.append(t / args.scipy_duration)
+        t, y_ct = _cpu(lambda: control_loop(loop, ref, n_ct, seed))
+        cts.append(t / args.control_duration)
+        t, _ = _cpu(lambda: vm.run(args.duration, ref))
+        vms.append(t / args.duration)
+    r_eng, r_vm, r_sp, r_ct = (statistics.median(v) for v in (eng, vms, sps, cts))
 
-    # scipy loop --------------------------------------------------------------------------
+    # accuracy ------------------------------------------------------------------------------
+    plant = loop.plant
+    n_acc = min(n, int(round(args.accuracy_duration / T)))
+    u = res.u[:n_acc]
     t0 = time.perf_counter()
-    sp = scipy_closed_loop(loop, ref, n, seed)
-    t_scipy = time.perf_counter() - t0
-
-    # accuracy on a replay of the engine's torque -----------------------------------------
-    plant, T = loop.plant, loop.T
-    t0 = time.perf_counter()
-    x_ref = replay(plant, T, res.u, "DOP853", REF_RTOL, REF_ATOL)
+    x_ref = replay(plant, T, u, "DOP853", REF_RTOL, _atol(plant.nx, 1e-15))
     t_ref = time.perf_counter() - t0
-    x_eng = Simulator(plant, T, substeps=loop.substeps).simulate(res.u).x
-    x_rk45 = replay(plant, T, res.u, "RK45", RK45_RTOL, RK45_ATOL)
+    x_rk45 = replay(plant, T, u, "RK45", RK45_RTOL, _atol(plant.nx, RK45_RTOL))
     i2 = plant.states.index("x2")
-    err_eng = float(np.max(np.abs(x_eng[:, i2] - x_ref[:, i2])))
+    err_eng = float(np.max(np.abs(res.x[: n_acc + 1, i2] - x_ref[:, i2])))
     err_rk45 = float(np.max(np.abs(x_rk45[:, i2] - x_ref[:, i2])))
-
-    # closed-loop comparison --------------------------------------------------------------
-    r = res.signals["r"]
-
-    def rms_nm(x2):
-        return float(np.sqrt(np.mean((r - x2[:-1]) ** 2)) * 1e9)
+    diff_ct = float(np.max(np.abs(np.asarray(y_ct) - res.signals["y"][:n_ct])))
 
     out = {
         "samples": float(n),
-        "substeps": float(loop.substeps),
-        "engine_first_s": t_first,
-        "engine_s": t_engine,
-        "scipy_s": t_scipy,
-        "ratio": t_scipy / t_engine,
-        "ratio_incl_build": t_scipy / t_first,
+        "substeps": float(loop.last_substeps or 0),
+        "engine_cpu_per_s": r_eng,
+        "vm_cpu_per_s": r_vm,
+        "scipy_cpu_per_s": r_sp,
+        "control_cpu_per_s": r_ct,
+        "realtime_factor": 1.0 / r_eng,
+        "vs_scipy_loop": r_sp / r_eng,
+        "vs_control_loop": r_ct / r_eng,
         "err_engine_nm": err_eng * 1e9,
         "err_rk45_nm": err_rk45 * 1e9,
-        "rms_engine_nm": rms_nm(res.slide_position),
-        "rms_scipy_nm": rms_nm(sp["x"][:, i2]),
-        "max_diff_nm": float(np.max(np.abs(res.slide_position - sp["x"][:, i2])) * 1e9),
+        "diff_control_nm": diff_ct * 1e9,
+        "first_call_s": t_first,
     }
-    print(f"closed loop: two-mass testbed plant, VGSMC (causal) + Kalman, 1 µm 2 Hz sine, "
-          f"{args.duration:g} s = {n} samples at {1 / T:.0f} Hz")
-    print(f"engine  ClosedLoop.run   : {t_engine * 1e3:9.1f} ms  (median of {args.repeat}; "
-          f"first call incl. build {t_first * 1e3:.1f} ms; RK4 x {loop.substeps} substeps)")
-    print(f"scipy   solve_ivp RK45   : {t_scipy * 1e3:9.1f} ms  (rtol {RK45_RTOL:g}, atol "
-          f"{RK45_RTOL:g} x state scale; {int(sp['nfev']) / n:.0f} RHS calls/sample)")
-    print(f"speed-up                 : {out['ratio']:9.0f} x  "
-          f"({out['ratio_incl_build']:.0f} x against the first call)  [target >= 30 x]")
-    print(f"slide-position error vs DOP853 rtol {REF_RTOL:g} replay ({t_ref:.0f} s): "
-          f"engine {out['err_engine_nm']:.2e} nm, RK45 {out['err_rk45_nm']:.2e} nm")
-    print(f"tracking RMS error: engine {out['rms_engine_nm']:.2f} nm, scipy loop "
-          f"{out['rms_scipy_nm']:.2f} nm; max |x2 engine − x2 scipy| {out['max_diff_nm']:.2f} "
-          f"nm (closed loops with switching and 1.24 nm quantization part by whole counts)")
+    print(f"closed loop: {plant.name} plant of the bundled rig, VGSMC (causal) + Kalman, "
+          f"1 µm 2 Hz sine, {1 / T:.0f} Hz; engine RK4 x {loop.last_substeps} substeps "
+          f"(speed rule; worst case {loop.substeps_worst}), refinement levels "
+          f"{loop.levels_for(loop.last_substeps)}, step {'compiled to C' if compiled else 'VM'}")
+    print(f"CPU time per simulated second, median of {args.repeat} interleaved repetitions:")
+    print(f"  engine (C)           : {r_eng * 1e3:10.2f} ms/s  = {1 / r_eng:7.1f} x real time "
+          f"(first call incl. build{'/compile' if compiled else ''} {t_first:.2f} s)")
+    print(f"  engine (CasADi VM)   : {r_vm * 1e3:10.2f} ms/s  = {1 / r_vm:7.1f} x real time")
+    print(f"  python-control nlsys : {r_ct * 1e3:10.0f} ms/s  ({args.control_duration:g} s "
+          f"run)  -> engine {r_ct / r_eng:8.0f} x faster")
+    print(f"  scipy solve_ivp loop : {r_sp * 1e3:10.0f} ms/s  ({args.scipy_duration:g} s "
+          f"run, RK45 rtol {RK45_RTOL:g}, {sp['nfev'] / n_sp:.0f} RHS calls/sample)  -> engine "
+          f"{r_sp / r_eng:8.0f} x faster")
+    print(f"accuracy over {n_acc * T:g} s, slide position vs a DOP853 rtol {REF_RTOL:g} replay "
+          f"of the engine's torque ({t_ref:.0f} s): engine's own trajectory "
+          f"{err_eng * 1e9:.2e} nm, RK45 at the scipy loop's tolerance {err_rk45 * 1e9:.2e} nm; "
+          f"python-control loop vs engine: max |Δy| {diff_ct * 1e9:.2e} nm (same plant step)")
+    print(f"target: realtime_factor = {1 / r_eng:.1f} x (goal >= 300)")
+    print(f"target: vs_scipy_loop = {r_sp / r_eng:.0f} x (goal >= 1000)")
     return out
 
 

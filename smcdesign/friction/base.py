@@ -327,6 +327,32 @@ class FrictionModel(ABC):
         _, f_hat = self.rhs(z_next, v)
         return z_next, f_hat
 
+    @property
+    def clock_states(self) -> tuple[int, ...]:
+        """Indices (within this model's states) of states that carry time rather than motion,
+        e.g. the ``tau`` of a drifting friction (:mod:`smcdesign.friction.modulated`); they
+        have dτ/dt = 1 and are not presliding states. None by default."""
+        return ()
+
+    def parameter_vector(self) -> FloatArray | None:
+        """The numeric parameters :meth:`parametric_rhs` takes, or ``None`` (default): the
+        model has no parametric form, and the engines bake its numbers into their graphs.
+
+        With it, one compiled simulation graph serves every parameter set of the model's
+        structure (:meth:`parametric_key`): Monte Carlo draws change inputs, not graphs.
+        """
+        return None
+
+    def parametric_key(self) -> tuple[Any, ...]:
+        """What, besides :meth:`parameter_vector`, determines :meth:`parametric_rhs` (the
+        model's structural choices, e.g. LuGre's Stribeck exponent)."""
+        return (self.kind, self.nz)
+
+    def parametric_rhs(self, z: Any, v: Any, p: Any) -> tuple[Any, Any]:
+        """``rhs(z, v)`` with the parameters as the CasADi vector ``p`` (the layout of
+        :meth:`parameter_vector`); only for models that define :meth:`parameter_vector`."""
+        raise NotImplementedError(f"{type(self).__name__} has no parametric form")
+
     def with_stiffness(self, stiffness: float) -> FrictionModel:
         """The same model with small-motion stiffness :meth:`stiffness` = ``stiffness``
         [N/m] (robustness boxes over the presliding stiffness). Models override this."""

@@ -422,6 +422,24 @@ class LuGre(FrictionModel):
         f_hat = p.sigma0 * z_next + p.sigma1 * dz + s2 * v
         return z_next, f_hat
 
+    def parameter_vector(self) -> FloatArray:
+        """The parameters of :func:`lugre_rhs` in ``PARAM_VECTOR_ORDER`` without δ (δ is
+        structural: :meth:`parametric_key`), negative side filled in."""
+        return np.delete(self.params.as_vector(), PARAM_VECTOR_ORDER.index("delta"))
+
+    def parametric_key(self) -> tuple[Any, ...]:
+        """``("lugre", 1, δ)``."""
+        return (self.kind, 1, float(self.params.delta))
+
+    def parametric_rhs(self, z: Any, v: Any, p: Any) -> tuple[Any, Any]:
+        """:func:`lugre_rhs` on the vector ``p`` of :meth:`parameter_vector` (both sides'
+        terms as inputs, so a symmetric and an asymmetric set share one graph)."""
+        zz = z[0] if isinstance(z, (ca.SX, ca.MX)) and z.numel() == 1 else z
+        i = PARAM_VECTOR_ORDER.index("delta")
+        pv = [p[k] for k in range(i)] + [float(self.params.delta)] + \
+            [p[k] for k in range(i, len(PARAM_VECTOR_ORDER) - 1)]
+        return lugre_rhs(zz, v, pv)
+
     def rhs(self, z: Any, v: Any) -> tuple[Any, Any]:
         """(dz/dt, F) as CasADi expressions (or floats); see :func:`lugre_rhs`."""
         zz = z[0] if isinstance(z, (ca.SX, ca.MX)) and z.numel() == 1 else z

@@ -3,6 +3,8 @@
 * :mod:`~smcdesign.sim.integrators` — the one substep rule and refinement policy;
 * :mod:`~smcdesign.sim.openloop` — :class:`Simulator` (inputs held per sample);
 * :mod:`~smcdesign.sim.closedloop` — :class:`ClosedLoop` with :class:`Instruments`;
+* :mod:`~smcdesign.sim.parametric` — plants with their parameters as graph inputs;
+* :mod:`~smcdesign.sim.compiled` — C compilation with an on-disk cache of shared objects;
 * :mod:`~smcdesign.sim.results` — :class:`SimResult`;
 * :mod:`~smcdesign.sim.references`, :mod:`~smcdesign.sim.metrics`.
 * :mod:`~smcdesign.sim.batch` — :func:`run_batch` of many :class:`Draw` s, per-run metrics;
@@ -20,6 +22,7 @@ from smcdesign.sim.integrators import (
     refined_step,
     rk4_step,
     sliding_bristle_rate,
+    supported_speed,
 )
 from smcdesign.sim.montecarlo import MonteCarloResult, montecarlo
 from smcdesign.sim.openloop import DEFAULT_SAMPLE_TIME, Simulator
@@ -45,4 +48,5 @@ __all__ = [
     "refined_step",
     "rk4_step",
     "sliding_bristle_rate",
+    "supported_speed",
 ]

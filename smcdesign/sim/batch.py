@@ -8,24 +8,27 @@ tracking error [nm], switching gain mean and maximum [V], command range [V], a f
 and the error message of a run that failed). Trajectories are reduced as soon as a run ends:
 10⁴ runs hold 10⁴ rows, not 10⁴ trajectories.
 
-**How a chunk runs: a loop, not a CasADi ``map``.** The compiled step of
-:class:`~smcdesign.sim.closedloop.ClosedLoop` has the plant's parameters baked in as
-constants, and so are its substep count and refinement levels
-(:func:`~smcdesign.sim.integrators.default_substeps` and
-:func:`~smcdesign.sim.integrators.refine_levels` depend on σ0, the friction levels and the
-inertia). Plants that differ by parameters therefore do not share one CasADi function, and
-``Function.map(n, "thread", k)`` over runs is not possible without changing
-:mod:`smcdesign.sim.closedloop`. Each chunk of ``chunk_size`` draws therefore builds one
-``ClosedLoop`` per *distinct* plant of the chunk (draws that differ only by their seed
-share one) and runs the draws one after another, in this process. What is shared: the
-controller (built once per :func:`run_batch` call from the nominal plant, as every draw's
-controller is the same) and the reference samples. Parallelism across runs comes from
-processes (:func:`smcdesign.sim.montecarlo.montecarlo` on Dask), not from threads here.
+**How a chunk runs: one compiled graph per structure, a loop over it.** The loop step of
+:class:`~smcdesign.sim.closedloop.ClosedLoop` takes the plant's parameters as graph inputs
+(:func:`~smcdesign.sim.parametric.loop_plant`): inertia, payload, friction fields and the
+actuator gain change the input vector, not the graph. Loops are cached per process by what
+determines them — plant structure, controller, instruments, sample time, substep count and
+refinement levels — so the draws of a batch share one graph per substep need (the substeps
+and levels follow the drawn plant: :func:`~smcdesign.sim.integrators.default_substeps`,
+:func:`~smcdesign.sim.integrators.refine_levels`), compiled to C once
+(:mod:`smcdesign.sim.compiled`, on-disk cache) when the batch's work is large enough
+(``jit``). The draws then run one after another through that compiled function, each
+reduced to its metrics as soon as it ends: a chunk holds one trajectory at a time. A plant
+whose dynamics cannot be rewritten with parameter inputs (a friction model without a
+parametric form) gets one baked graph per distinct plant, run on CasADi's virtual machine
+unless its compiled object is cached. Parallelism across runs comes from processes
+(:func:`smcdesign.sim.montecarlo.montecarlo` on Dask), not from threads here (the machine's
+cores are the workers').
 
-Because every run is exactly the ``ClosedLoop.run`` a single
-:meth:`Rig.run <smcdesign.rig.testbed.Rig.run>` does on the same plant with the same seed,
-the metrics of a draw are bitwise equal to those of that single run
-(``tests/sim/test_batch.py``).
+A draw's run is exactly the ``ClosedLoop.run`` a single
+:meth:`Rig.run <smcdesign.rig.testbed.Rig.run>` does on the same plant with the same seed:
+the same graph, evaluated compiled or by the virtual machine (the same IEEE operations in
+the same order; ``tests/sim/test_batch.py`` checks the metrics of the two ways).
 """
 
 from __future__ import annotations
@@ -271,6 +274,7 @@ def run_batch(
     controller: Any = None,
     reference: Any = None,
     t_start: float | None = None,
+    jit: bool | None = None,
 ) -> BatchResult:
     """Run the rig's loop on every draw and reduce each run to its metrics.
 
@@ -296,6 +300,11 @@ def run_batch(
         Default: the configuration's.
     t_start : float, optional
         Errors and gain statistics over t >= ``t_start`` [s] only (default: the whole run).
+    jit : bool, optional
+        Compile the loop step to C. Default: when the rig's plant has a parametric form
+        (one graph for all draws) and the batch's work, draws × samples × substeps, is at
+        least :data:`~smcdesign.sim.closedloop.JIT_MIN_WORK`; otherwise per run as
+        :class:`~smcdesign.sim.closedloop.ClosedLoop` decides.
 
     Returns
     -------
@@ -304,7 +313,9 @@ def run_batch(
         :class:`~smcdesign.errors.NonFiniteStateError`, an invalid parameter set) is a row
         with ``finite = False``, NaN metrics and its error message.
     """
-    from smcdesign.sim.closedloop import ClosedLoop
+    from smcdesign.sim.closedloop import JIT_MIN_WORK, ClosedLoop
+    from smcdesign.sim.integrators import default_substeps
+    from smcdesign.sim.parametric import loop_plant
 
     draws = list(draws)
     for i, d in enumerate(draws):
@@ -329,6 +340,13 @@ def run_batch(
     seeds = np.zeros(n, dtype=np.int64)
     errors = [""] * n
     default_seed = cfg.seed if cfg.seed is not None else rig.instruments.seed
+    if jit is not None and not isinstance(jit, bool):
+        raise ValueError(f"jit must be True, False or None, got {jit!r}")
+    if jit is None and n and ctrl is not None:
+        work = n * round(dur / float(ctrl.T)) * default_substeps(rig.plant, float(ctrl.T),
+                                                                 max_speed=0.0)
+        if work >= JIT_MIN_WORK and loop_plant(rig.plant).parametric:
+            jit = True
     for chunk in track(_chunks(n, int(chunk_size)), progress, desc="runs"):
         loops: dict[tuple[Any, ...], ClosedLoop] = {}  # one compiled loop per distinct plant
         for i in chunk:
@@ -339,7 +357,7 @@ def run_batch(
                 loop = loops.get(d.key())
                 if loop is None:
                     loop = loops[d.key()] = ClosedLoop(d.plant(rig.plant), ctrl,
-                                                       rig.instruments)
+                                                       rig.instruments, jit=jit)
                 vals = run_metrics(loop.run(dur, ref, seed=seed), t_start=t_start)
             except RUN_ERRORS as exc:
                 errors[i] = _error_text(exc)

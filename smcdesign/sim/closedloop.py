@@ -11,6 +11,27 @@ Per sample k (period T, 5 kHz by default):
 
 The whole run is one ``mapaccum`` over N steps: no Python code runs per sample or substep.
 
+Speed. Three things make the loop fast without giving up accuracy:
+
+* **the speed rule**: the plant's RK4 substeps are sized for the speeds the run reaches,
+  not for the actuator limit — the accuracy rule of the oscillatory modes and the bristle
+  rule at :data:`REFERENCE_SPEED_MARGIN` times the reference's speed (9 substeps for the
+  paper's loop instead of the 35–47 of the actuator limit). After the run a guard compares
+  the drive speed reached with the speed that count supports
+  (:func:`~smcdesign.sim.integrators.supported_speed`) and re-runs a run that went faster
+  with the worst-case count; so a result is never computed with an unstable step;
+* **compiled once**: the plant enters the graph with its parameters as inputs
+  (:func:`~smcdesign.sim.parametric.loop_plant`), and graphs are cached per process by what
+  determines them (plant structure, controller, instruments, T, substeps, levels): loops
+  that differ by inertia, payload or friction values share one graph;
+* **C**: the sample step is compiled to a shared object with an on-disk cache
+  (:mod:`smcdesign.sim.compiled`; ``jit``), and the run is evaluated through zero-copy
+  buffers.
+
+Measured (``benchmarks/bench_closed_loop.py``, which prints the numbers of the machine it
+runs on) and checked (``tests/sim/test_closedloop_accuracy.py``: the engine's trajectory
+against Radau and DOP853 references, within 0.1 nm).
+
 Divergence. After the run the whole trajectory is checked at once
 (:func:`~smcdesign.sim.results.check_divergence`, no Python per sample):
 
@@ -37,8 +58,10 @@ built.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import numbers
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -50,15 +73,20 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.validate import fmt, integer_choice, real
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
+from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
+    _cached_step,
+    _steady_speeds,
+    _substeps_rule,
     check_run_cost,
-    default_substeps,
+    refine_index_expr,
     refine_levels,
-    refined_step,
-    rk4_step,
+    refine_switch,
     runaway_speed,
+    supported_speed,
 )
+from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant
 from smcdesign.sim.references import check_sampling
 from smcdesign.sim.results import (
     DEFAULT_POSITION_BOUND,
@@ -128,9 +156,55 @@ class Instruments:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=32)
 def _mapped(step: ca.Function, n: int) -> ca.Function:
     return step.mapaccum("closed_loop", n)
+
+
+#: Work of a run, samples × substeps, from which ``jit=None`` compiles a loop that is not in
+#: the cache yet: about the work CasADi's virtual machine does in the time the C compiler
+#: takes for the paper's loop step (≈ 1.3 s at 6.5e5 substep-samples per second).
+JIT_MIN_WORK = 800_000
+
+#: A run's substeps follow the speed its reference asks for, times this margin (the loop's
+#: own vibration and switching: 2x the reference speed in the paper's loop).
+REFERENCE_SPEED_MARGIN = 10.0
+
+
+class _LRU:
+    """A small per-process cache of built loop graphs, keyed by what determines them."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.data: OrderedDict[Any, Any] = OrderedDict()
+
+    def get(self, key: Any) -> Any:
+        hit = self.data.get(key)
+        if hit is not None:
+            self.data.move_to_end(key)
+        return hit
+
+    def put(self, key: Any, value: Any) -> Any:
+        self.data[key] = value
+        self.data.move_to_end(key)
+        while len(self.data) > self.size:
+            self.data.popitem(last=False)
+        return value
+
+
+#: Loop graphs by (plant structure, controller, instruments, T, substeps, levels) and their
+#: compiled versions: equal loops built twice in one process share one graph.
+_GRAPHS = _LRU(64)
+_COMPILED = _LRU(64)
+
+
+def _controller_key(ctrl: DiscreteController) -> str:
+    return hashlib.sha256(ctrl.step_function().serialize().encode()).hexdigest()[:24]
+
+
+def graph_stats() -> dict[str, int]:
+    """Numbers of loop graphs built and compiled versions held in this process."""
+    return {"graphs": len(_GRAPHS.data), "compiled": len(_COMPILED.data)}
 
 
 class ClosedLoop:
@@ -145,12 +219,26 @@ class ClosedLoop:
     instruments : Instruments
         Quantization, noise, delay, saturation.
     substeps : int, optional
-        Base RK4 substeps per sample (default: :func:`smcdesign.sim.integrators.default_substeps`
-        at the actuator limit: the loop's torque is not known before the run).
+        Base RK4 substeps per sample, fixed. Default: the *speed rule* —
+        :func:`~smcdesign.sim.integrators.default_substeps` for the speed the run's reference
+        asks for (:data:`REFERENCE_SPEED_MARGIN` times its largest |ṙ|, on the drive), which
+        for the paper's loop is the accuracy rule of the oscillatory modes alone; after the
+        run a guard checks the drive speed it reached against the speed that count supports
+        (:func:`~smcdesign.sim.integrators.supported_speed`) and re-runs it with the
+        worst-case count at the actuator limit (:attr:`substeps_worst`) if it went faster.
     refine : bool
         Refine the substeps near velocity reversals, the same policy as
         :class:`~smcdesign.sim.Simulator` (:func:`~smcdesign.sim.integrators.refined_step`);
         default ``True``. ``False`` gives plain RK4 with the base count every sample.
+    jit : bool, optional
+        Compile the loop step to C (:func:`~smcdesign.sim.compiled.compile_function`: on-disk
+        cache, VM fallback). ``None`` (default): as ``SMCDESIGN_JIT`` says, else compile when
+        the run's work (samples × substeps) is at least :data:`JIT_MIN_WORK` or the compiled
+        step is already cached.
+    parametric : bool
+        Plant parameters as inputs of the graph (:func:`~smcdesign.sim.parametric.loop_plant`,
+        default ``True``): loops on plants of one structure share one graph (and one C
+        object). ``False`` bakes the plant's numbers in (fewer operations per sample).
     position_bound : float
         Largest admissible |measured position| [m] (default 1 m; ``math.inf``: none).
     command_bound : float, optional
@@ -161,6 +249,15 @@ class ClosedLoop:
     relay_time : float
         Duration [s] of full-scale switching at the DAC after which the loop has lost
         control (default :data:`RELAY_TIME` = 0.1 s; ``math.inf``: none).
+
+    Attributes
+    ----------
+    substeps : int
+        The base count for a reference at rest (the fixed count when given).
+    substeps_worst : int
+        The count at the actuator limit (the guard's re-run).
+    last_substeps : int or None
+        The base count the last :meth:`run` used (after any re-run).
     """
 
     def __init__(
@@ -171,6 +268,8 @@ class ClosedLoop:
         substeps: int | None = None,
         *,
         refine: bool = True,
+        jit: bool | None = None,
+        parametric: bool = True,
         position_bound: float = DEFAULT_POSITION_BOUND,
         command_bound: float | None = None,
         reference_bound: float = REFERENCE_BOUND,
@@ -194,7 +293,19 @@ class ClosedLoop:
                 f"substeps must be an integer in [1, {MAX_SUBSTEPS}] (the step is unrolled "
                 f"symbolically), got {fmt(substeps)}"
             )
-        self.substeps = int(substeps) if substeps else default_substeps(plant, self.T)
+        for name, flag in (("refine", refine), ("parametric", parametric)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name} must be True or False, got {flag!r}")
+        if jit is not None and not isinstance(jit, bool):
+            raise ValueError(f"jit must be True, False or None, got {jit!r}")
+        self.jit = jit
+        self._fixed = substeps is not None
+        self._rho = plant.oscillatory_rate()
+        w_pos, w_neg = _steady_speeds(plant, plant.actuator_gain * plant.u_max)
+        self.substeps_worst = _substeps_rule(plant, self.T, self._rho, w_pos, w_neg)
+        self.substeps = int(substeps) if substeps else _substeps_rule(plant, self.T,
+                                                                      self._rho, 0.0, 0.0)
+        self.last_substeps: int | None = None
         self.position_bound = positive_bound("position_bound", position_bound, "m")
         self.command_bound = positive_bound(
             "command_bound",
@@ -203,43 +314,104 @@ class ClosedLoop:
         )
         self.reference_bound = positive_bound("reference_bound", reference_bound, "m")
         self.relay_time = positive_bound("relay_time", relay_time, "s")
-        if not isinstance(refine, bool):
-            raise ValueError(f"refine must be True or False, got {refine!r}")
         self.refine = refine and plant.friction is not None
-        self.levels = (
-            refine_levels(plant, self.T, self.substeps, plant.actuator_gain * plant.u_max)
-            if self.refine else None
-        )
-        self._step = self._build_step()
+        self.loop_plant: LoopPlant = loop_plant(plant) if parametric else baked_plant(plant)
+        self.levels = self.levels_for(self.substeps)
+        self._speeds: dict[int, float] = {}
 
-    def _build_step(self) -> ca.Function:
-        plant, ctrl, ins = self.plant, self.controller, self.instruments
-        nx, nc = plant.nx, max(ctrl.nc, 1)
+    def _supported(self, n: int) -> float:
+        """:func:`~smcdesign.sim.integrators.supported_speed` of ``n`` (memoised)."""
+        hit = self._speeds.get(n)
+        if hit is None:
+            hit = self._speeds[n] = supported_speed(self.plant, self.T, n)
+        return hit
+
+    def levels_for(self, n: int) -> int | None:
+        """Refinement levels of a run with ``n`` base substeps (``None``: no refinement)."""
+        if not self.refine:
+            return None
+        p = self.plant
+        return refine_levels(p, self.T, n, p.actuator_gain * p.u_max)
+
+    def _graph_key(self, n: int) -> tuple[Any, ...]:
+        ins = self.instruments
+        return (self.loop_plant.key, _controller_key(self.controller), self.controller.nc,
+                ins.quantization, ins.delay, ins.u_max, self.T, n, self.levels_for(n))
+
+    def step_function(self, substeps: int | None = None) -> ca.Function:
+        """The loop's sample step ``(X, w, P) -> (X_next, out)`` for ``substeps`` (default
+        :attr:`substeps`), P the plant's parameters, from the per-process cache of graphs
+        (built once per structure)."""
+        n = self.substeps if substeps is None else int(substeps)
+        key = self._graph_key(n)
+        fn = _GRAPHS.get(key)
+        if fn is None:
+            fn = _GRAPHS.put(key, self._build_step(n, self.levels_for(n)))
+        return fn
+
+    def compiled_step(self, substeps: int | None = None, *, work: float = math.inf
+                      ) -> ca.Function:
+        """:meth:`step_function`, compiled to C as the ``jit`` option says for a run of
+        ``work`` samples × substeps (module :mod:`smcdesign.sim.compiled`)."""
+        n = self.substeps if substeps is None else int(substeps)
+        fn = self.step_function(n)
+        jit = self.jit if self.jit is not None else jit_setting()
+        if jit is False:
+            return fn
+        key = self._graph_key(n)
+        hit = _COMPILED.get(key)
+        if hit is not None:
+            return hit
+        out = compile_function(fn, only_if_cached=jit is None and work < JIT_MIN_WORK)
+        if out is not fn:
+            _COMPILED.put(key, out)
+        return out
+
+    def _build_step(self, n: int, levels: int | None) -> ca.Function:
+        lp, ctrl, ins = self.loop_plant, self.controller, self.instruments
+        nx, nc, npar = lp.nx, max(ctrl.nc, 1), lp.p.size
         X = ca.SX.sym("X", nx + nc + 1)
         x, xc, v_pend = X[:nx], X[nx : nx + nc], X[nx + nc]
         w = ca.SX.sym("w", 4)  # r, r_dot, r_ddot [m...], noise [m]
-        x2 = plant.h(x)[0]
-        y_raw = x2 + w[3]
+        P = ca.SX.sym("P", npar)
+        hx = lp.h(x, P)  # measured position, drive velocity, friction at the sample start
+        y_raw = hx[0] + w[3]
         q = ins.quantization
         y = q * ca.floor(y_raw / q + 0.5) if q > 0 else y_raw
         xc_n, v_cmd, log = ctrl.step_function()(xc, y, w[:3])
         v_sat = ca.fmax(-ins.u_max, ca.fmin(ins.u_max, v_cmd))
         v_app = v_pend if ins.delay == 1 else v_sat
-        out = ca.vertcat(y, v_sat, v_app, log, v_cmd)
-        u = plant.actuator_gain * v_app
-        if self.levels is None:
-            plant_step = rk4_step(plant.f, nx, self.T, self.substeps)
-            Xn = ca.vertcat(plant_step(x, u), xc_n, v_sat)
-            return ca.Function("loop_step", [X, w], [Xn, out], ["X", "w"], ["X_next", "out"])
-        # controller and instruments in one SX function, the plant's refined ZOH step (an MX
-        # switch that evaluates only the selected branch) after it
-        pre = ca.Function("loop_pre", [X, w], [x, u, ca.vertcat(xc_n, v_sat), out])
+        out = ca.vertcat(y, v_sat, v_app, log, v_cmd, hx)
+        up = ca.vertcat(lp.gain_expr(P, 0) * v_app, P)
+        names = (["X", "w", "P"], ["X_next", "out"])
+        if levels is None:
+            plant_step = _cached_step(lp.f, nx, self.T, n, None)
+            Xn = ca.vertcat(plant_step(x, up), xc_n, v_sat)
+            return ca.Function("loop_step", [X, w, P], [Xn, out], *names)
+        # controller, instruments and the refinement level in one SX function, the plant's
+        # refined ZOH step (an MX switch that evaluates only the selected branch) after it
+        iw = lp.drive_velocity
+        level = refine_index_expr(lp.f(x, up)[iw], x[iw], self.T, n, levels,
+                                  *lp.vs_expr(up, 1))
+        pre = ca.Function("loop_pre", [X, w, P], [x, up, ca.vertcat(xc_n, v_sat), out, level])
         Xm = ca.MX.sym("X", X.numel())
         wm = ca.MX.sym("w", 4)
-        xm, um, tail, outm = pre(Xm, wm)
-        x_n = refined_step(plant, self.T, self.substeps, self.levels)(xm, um)
-        return ca.Function("loop_step", [Xm, wm], [ca.vertcat(x_n, tail), outm], ["X", "w"],
-                           ["X_next", "out"])
+        Pm = ca.MX.sym("P", npar)
+        xm, upm, tail, outm, lvl = pre(Xm, wm, Pm)
+        x_n = refine_switch(lp.f, nx, iw, self.T, n, levels)(lvl, xm, upm)
+        return ca.Function("loop_step", [Xm, wm, Pm], [ca.vertcat(x_n, tail), outm], *names)
+
+    def run_substeps(self, r_dot: ArrayLike) -> int:
+        """The base substeps a run starts with, from its reference speed samples ``r_dot``
+        [m/s] (the speed rule; the fixed count if one was given)."""
+        if self._fixed:
+            return self.substeps
+        rd = np.asarray(r_dot, dtype=float)
+        speed = float(np.max(np.abs(rd), initial=0.0)) / self.plant.transmission
+        if not speed > 0.0:
+            return self.substeps
+        w = REFERENCE_SPEED_MARGIN * speed
+        return max(self.substeps, _substeps_rule(self.plant, self.T, self._rho, w, -w))
 
     def run(
         self,
@@ -291,10 +463,10 @@ class ClosedLoop:
             n_steps = int(round(t_final / self.T))
         if not isinstance(n_steps, int) or n_steps < 1:
             raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-        check_run_cost(n_steps, self.substeps, "this closed-loop run")
         t = self.T * np.arange(n_steps + 1, dtype=np.float64)
-        tk = t[:-1]
-        ref = self._reference(reference, tk)
+        ref = self._reference(reference, t[:-1])
+        n_sub = self.run_substeps(ref[1])
+        check_run_cost(n_steps, n_sub, "this closed-loop run")
         rng = np.random.default_rng(self.instruments.seed if seed is None else seed)
         noise = rng.normal(0.0, self.instruments.noise_std, n_steps) \
             if self.instruments.noise_std > 0 else np.zeros(n_steps)
@@ -310,12 +482,33 @@ class ClosedLoop:
         if self.controller.nc == 0:
             xc0 = np.zeros(1)
         X0 = np.concatenate([xp0, xc0, [0.0]])
-        Xf, out = _mapped(self._step, n_steps)(X0, W)
-        Xs = np.hstack([X0[:, None], np.asarray(Xf)]).T
+        Xs, out = self._evaluate(n_sub, X0, W)
+        if not self._fixed and n_sub < self.substeps_worst:
+            w_top = float(np.max(np.abs(Xs[:, self.plant.drive_velocity]), initial=0.0))
+            if not w_top <= self._supported(n_sub):  # NaN: re-run too
+                n_sub = self.substeps_worst
+                check_run_cost(n_steps, n_sub, "this closed-loop run")
+                Xs, out = self._evaluate(n_sub, X0, W)
+        self.last_substeps = n_sub
+        return self._result(t, ref, Xs, out, xp0)
+
+    def _evaluate(self, n_sub: int, X0: FloatArray,
+                  W: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The run's trajectory (N+1, nX) and outputs (n_out, N) with ``n_sub`` substeps."""
+        n_steps = W.shape[1]
+        step = self.compiled_step(n_sub, work=float(n_steps * n_sub))
+        Xf, out = evaluate(_mapped(step, n_steps), X0, W, self.loop_plant.p)
+        Xs = np.vstack([X0[None, :], Xf.T])
+        return Xs, out
+
+    def _result(self, t: FloatArray, ref: FloatArray, Xs: FloatArray, out: FloatArray,
+                xp0: FloatArray) -> SimResult:
         x = Xs[:, : self.plant.nx]
-        out = np.asarray(out)
-        y_plant = np.asarray(self.plant.h.map(n_steps + 1)(x.T)).T
-        self._check(t, Xs, y_plant[:, 0], out[-1], out[1],
+        n_log = len(self.controller.log_names)
+        # the plant's outputs at the samples: from the loop (k < N) and at the final state
+        y_plant = np.vstack([out[4 + n_log : 7 + n_log].T,
+                             np.asarray(self.plant.h(x[-1])).reshape(1, -1)])
+        self._check(t, Xs, y_plant[:, 0], out[3 + n_log], out[1],
                     float(xp0[self.plant.drive_velocity]))
         signals: dict[str, FloatArray] = {
             "r": ref[0].copy(),

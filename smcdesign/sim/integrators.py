@@ -16,7 +16,10 @@ Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
   h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to 2.785), ω_max the steady speed at the largest
   torque. :func:`default_substeps` uses the actuator limit (K_u·u_max = 1 N·m: 245 rad/s,
   3.5e5 1/s, n = 35 at 5 kHz for the testbed set); :class:`Simulator` uses by default the
-  largest torque of each run (n = 4 for the reduced, 9 for the two-mass model below ≈ 0.1 N·m).
+  largest torque of each run (n = 4 for the reduced, 9 for the two-mass model below ≈ 0.1 N·m)
+  and :class:`~smcdesign.sim.ClosedLoop` the speed its reference asks for, with a guard
+  that re-runs a run whose drive went faster than the count supports
+  (:func:`supported_speed`).
   Past the limit the result is wrong while finite (a 4-substep run at full torque is off by
   millimetres), so :func:`check_substeps` warns (:class:`SubstepWarning`) after each run.
 
@@ -59,8 +62,6 @@ solve_ivp loop at equal accuracy.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import warnings
 from collections.abc import Callable
 from functools import lru_cache
@@ -73,6 +74,7 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.validate import real
 from smcdesign.errors import ModelError
 from smcdesign.plants.base import PlantModel
+from smcdesign.sim.compiled import compile_function
 
 __all__ = [
     "MAX_SUBSTEPS",
@@ -92,6 +94,9 @@ __all__ = [
     "refined_step",
     "sample_step",
     "refine_levels",
+    "refine_index_expr",
+    "refine_switch",
+    "supported_speed",
     "RK4_REAL_STABILITY_LIMIT",
 ]
 
@@ -256,6 +261,30 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
+def supported_speed(model: PlantModel, T: float, substeps: int) -> float:
+    """Largest drive speed magnitude [drive unit/s] up to which ``substeps`` RK4 substeps per
+    sample ``T`` [s] keep the sliding bristle mode within the rule of
+    :func:`default_substeps`, h·σ0|ω|/g(ω) <= 2, in both directions (``inf`` without
+    friction or when no speed reaches it). The engines re-run a run whose drive went faster
+    with the worst-case count (:class:`~smcdesign.sim.ClosedLoop`)."""
+    if model.friction is None:
+        return math.inf
+    h = _check_period(T) / int(substeps)
+    grid = np.geomspace(1e-12, 1e12, 2401)  # 2.3 % apart, then 1e-5 relative inside
+    best = math.inf
+    for sign in (1.0, -1.0):
+        bad = h * sliding_bristle_rate(model, sign * grid) > _SLIDE_HLAMBDA
+        if not np.any(bad):
+            continue
+        k = int(np.argmax(bad))
+        lo = 0.0 if k == 0 else float(grid[k - 1])
+        fine = np.linspace(lo, float(grid[k]), 2001)
+        bad = h * sliding_bristle_rate(model, sign * fine) > _SLIDE_HLAMBDA
+        j = int(np.argmax(bad))
+        best = min(best, float(fine[j - 1]) if j > 0 else lo)  # the last speed within it
+    return best
+
+
 def rk4(rhs: Callable[[Any], Any], x: Any, h: Any, k1: Any = None) -> Any:
     """One classic RK4 step of length ``h`` of dx/dt = rhs(x) on CasADi expressions (or
     numbers): the one RK4 of the toolbox (``k1`` = rhs(x) if already known). The engine and
@@ -318,11 +347,17 @@ def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: An
     fm = model.friction
     if fm is None:
         raise ValueError("refinement at velocity reversals needs a plant with friction")
-    iw = model.drive_velocity
-    vs_min = fm.velocity_scale()
-    vs_max = fm.velocity_scale_max()
-    a = ca.fabs(model.f(x, u)[iw])
-    w = ca.fabs(x[iw])
+    return refine_index_expr(model.f(x, u)[model.drive_velocity], x[model.drive_velocity], T,
+                             substeps, levels, fm.velocity_scale(), fm.velocity_scale_max())
+
+
+def refine_index_expr(accel: Any, speed: Any, T: float, substeps: int, levels: int,
+                      vs_min: Any, vs_max: Any) -> Any:
+    """The refinement level of a sample (-1: plain base step) from the drive acceleration
+    and speed at its start and the smallest/largest Stribeck velocity (expressions or
+    numbers): the rule of :func:`refined_step`."""
+    a = ca.fabs(accel)
+    w = ca.fabs(speed)
     need = T * a / (_REFINE_C * vs_min * substeps)
     level = ca.fmin(ca.ceil(ca.log(ca.fmax(need, 1.0)) / math.log(2.0)), levels)
     crossing = ca.logic_and(w < 3.0 * a * T, a * T > 1e-3 * vs_min)
@@ -343,13 +378,19 @@ def _split_fold(f: ca.Function, nx: int, T: float, substeps: int, kink: int) -> 
     return ca.Function("zoh_step_split", [x, u], [xs[:, -1]], ["x", "u"], ["xf"])
 
 
-def _refine_switch(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
-    """``(index, x, u) -> x_next``: base plain step for index < 0, else the split step of
-    ``substeps · 2^index`` substeps (only the selected branch is evaluated)."""
-    iw = model.drive_velocity
-    coarse = _cached_step(model.f, model.nx, T, substeps, None)
-    fine = [_split_fold(model.f, model.nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)]
+def refine_switch(f: ca.Function, nx: int, iw: int, T: float, substeps: int,
+                  levels: int) -> ca.Function:
+    """``(index, x, u) -> x_next`` for ``f(x, u)``: the base plain step of ``substeps`` RK4
+    substeps for index < 0, else the split step of ``substeps · 2^index`` substeps (only the
+    selected branch runs)."""
+    coarse = _cached_step(f, nx, T, substeps, None)
+    fine = [_split_fold(f, nx, T, substeps * 2**lv, iw) for lv in range(levels + 1)]
     return ca.Function.conditional("refine", fine, coarse)
+
+
+def _refine_switch(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
+    """:func:`refine_switch` of the plant's ``f``."""
+    return refine_switch(model.f, model.nx, model.drive_velocity, T, substeps, levels)
 
 
 def refined_step(model: PlantModel, T: float, substeps: int, levels: int) -> ca.Function:
@@ -379,18 +420,14 @@ def sample_step(
 ) -> ca.Function:
     """``(x, u) -> (x_next, h(x))`` for one sample, with as few function calls as possible:
     one SX function without refinement; with it, an SX selector (that also evaluates h) and
-    the switch. With ``jit`` the whole is compiled to C."""
+    the switch. With ``jit`` the whole is compiled to C
+    (:func:`~smcdesign.sim.compiled.compile_function`: on-disk cache, VM fallback)."""
     xs = ca.SX.sym("x", model.nx)
     us = ca.SX.sym("u", 1)
     if levels is None:
         step = _cached_step(model.f, model.nx, T, substeps, None)
         fn = ca.Function("zoh_step_y", [xs, us], [step(xs, us), model.h(xs)], ["x", "u"],
                          ["xf", "y"])
-        if not jit:
-            return fn
-        x: Any = ca.MX.sym("x", model.nx)
-        u: Any = ca.MX.sym("u", 1)
-        outs = fn.call([x, u])
     else:
         sel_h = ca.Function(
             "select_y", [xs, us],
@@ -400,25 +437,9 @@ def sample_step(
         x = ca.MX.sym("x", model.nx)
         u = ca.MX.sym("u", 1)
         idx, y = sel_h(x, u)
-        outs = [switch(idx, x, u), y]
-    opts: dict[str, Any] = {}
-    if jit:
-        opts = {
-            "jit": True,
-            "compiler": "shell",
-            "jit_cleanup": True,
-            "jit_temp_suffix": True,
-            "jit_options": {"flags": ["-O2"], "directory": _jit_directory(), "verbose": False},
-        }
-        try:
-            return ca.Function("zoh_step_y_jit", [x, u], outs, ["x", "u"], ["xf", "y"], opts)
-        except RuntimeError as exc:  # no working C compiler
-            warnings.warn(
-                f"JIT compilation failed, using CasADi's virtual machine instead ({exc})",
-                RuntimeWarning,
-                stacklevel=4,
-            )
-    return ca.Function("zoh_step_y", [x, u], outs, ["x", "u"], ["xf", "y"])
+        fn = ca.Function("zoh_step_y", [x, u], [switch(idx, x, u), y], ["x", "u"],
+                         ["xf", "y"])
+    return compile_function(fn) if jit else fn
 
 
 def refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> int:
@@ -455,14 +476,3 @@ def check_substeps(
             SubstepWarning,
             stacklevel=stacklevel,
         )
-
-
-_JIT_DIR: list[str] = []
-
-
-def _jit_directory() -> str:
-    """One private temporary folder per process for the generated C files (CasADi removes the
-    files when the compiled functions are released)."""
-    if not _JIT_DIR:
-        _JIT_DIR.append(tempfile.mkdtemp(prefix="smcdesign-jit-"))
-    return _JIT_DIR[0] + os.sep

@@ -31,6 +31,13 @@ number of runs, the chunk size, the seed and the box). When every chunk is on di
 (quantiles of each metric over the completed runs, the failures) are written. Both are
 functions of the chunk files only, so a resumed run gives byte-identical files.
 
+**One compiled loop.** When the rig's plant has a parametric form
+(:func:`~smcdesign.sim.parametric.loop_plant`: the draws change graph inputs, not graphs) and
+the Monte Carlo's work repays the C compiler, every chunk runs the loop step compiled to C
+(:mod:`smcdesign.sim.compiled`): the compiler runs once per install (the shared object is
+cached on disk), each worker loads it once. Otherwise each run goes as
+:class:`~smcdesign.sim.ClosedLoop` decides (one baked graph per drawn plant, CasADi's VM).
+
 Dask is an optional dependency: ``pip install smcdesign[montecarlo]``.
 """
 
@@ -226,7 +233,7 @@ def _run_chunk(task: Mapping[str, Any]) -> dict[str, Any]:
     runs = range(*task["runs"])
     drawn = [draw_run(rig.config, box, seed, i) for i in runs]
     res = run_batch(rig, [d for d, _, _ in drawn], chunk_size=max(1, len(runs)),
-                    controller=ctrl)
+                    controller=ctrl, jit=task.get("jit"))
     cols: dict[str, NDArray[Any]] = {
         "run": np.arange(runs.start, runs.stop, dtype=np.int64),
         "seed": res.columns["seed"],
@@ -429,6 +436,20 @@ def _client(scheduler: Any, distributed: Any) -> tuple[Any, list[Any]]:
                     f"{type(scheduler).__name__}")
 
 
+def _jit_policy(config: Any, runs: int) -> bool | None:
+    """Compile the loop step (``True``) when one graph serves every run (the rig's plant has a
+    parametric form, :func:`~smcdesign.sim.parametric.loop_plant`) and the Monte Carlo's work
+    repays the compiler (:data:`~smcdesign.sim.closedloop.JIT_MIN_WORK`); else ``None``:
+    each run as :class:`~smcdesign.sim.ClosedLoop` decides."""
+    from smcdesign.sim.closedloop import JIT_MIN_WORK
+    from smcdesign.sim.integrators import default_substeps
+    from smcdesign.sim.parametric import loop_plant
+
+    T = config.sample_time
+    work = runs * round(config.duration / T) * default_substeps(config.plant, T, max_speed=0.0)
+    return True if work >= JIT_MIN_WORK and loop_plant(config.plant).parametric else None
+
+
 def _check_resume(out: Path, manifest: Mapping[str, Any]) -> None:
     """Refuse to resume a folder that holds another run (its manifest differs)."""
     try:
@@ -552,6 +573,7 @@ def montecarlo(
         # cluster starts, not on every worker
         draw_run(config, box, seed, pending[0] * chunk_size)
         key = _sha(raw)
+        jit = _jit_policy(config, runs)
         # connect first: a scheduler that cannot be reached leaves the folder untouched
         client, to_close = _client(scheduler, distributed)
         try:
@@ -560,7 +582,7 @@ def montecarlo(
             futures = {}
             for k in pending:
                 task = {"chunk": k, "raw": raw, "source": str(path), "bundled": bundled,
-                        "key": key, "box": box, "seed": seed,
+                        "key": key, "box": box, "seed": seed, "jit": jit,
                         "runs": (ranges[k].start, ranges[k].stop)}
                 fut = client.submit(_run_chunk, task, key=f"montecarlo-{token}-chunk-{k}",
                                     pure=False)

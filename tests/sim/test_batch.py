@@ -141,3 +141,66 @@ def test_plant_variants(config):
     with pytest.raises(ModelError, match="no friction"):
         Draw(friction_scale={"fc": 1.1}).plant(no_friction)
     assert np.isfinite(q.oscillatory_rate())
+
+
+# --------------------------------------------------------------------------------------------
+# one compiled graph per structure
+# --------------------------------------------------------------------------------------------
+#: A rig whose true friction is plain LuGre (a model with a parametric form): the testbed
+#: mechanics and friction levels of ``tests/conftest.py``.
+LUGRE = LuGreParams(sigma0=30.0, sigma1=0.04, sigma2=0.004, fc=0.03, fs=0.04, vs=0.02,
+                    fc_neg=0.021, fs_neg=0.028)
+
+
+@pytest.fixture(scope="module")
+def lugre_config(config):
+    from smcdesign.plants import two_mass_model
+
+    return dataclasses.replace(config, plant=two_mass_model(config.plant.mech, LUGRE))
+
+
+PARAM_DRAWS = [
+    Draw(seed=3),
+    Draw(inertia_factor=1.15, friction_scale={"sigma0": 0.8, "fc": 0.9, "fs_neg": 1.2},
+         payload_kg=2.0, seed=7),
+    Draw(inertia_factor=0.92, friction_scale={"vs": 1.1, "sigma2": 1.2}, seed=11),
+]
+
+
+def test_draws_of_one_structure_share_one_graph(lugre_config, controller):
+    """Plants that differ by inertia, payload and friction values are one structure: their
+    loops are the same graph object (the parameters are its inputs)."""
+    from smcdesign.sim.parametric import loop_plant
+
+    base = lugre_config.plant
+    plants = [d.plant(base) for d in PARAM_DRAWS]
+    lps = [loop_plant(p) for p in plants]
+    assert all(lp.parametric for lp in lps)
+    assert len({lp.key for lp in lps}) == 1 and all(lp.f is lps[0].f for lp in lps)
+    ins = Rig(lugre_config).instruments
+    loops = [closedloop.ClosedLoop(p, controller, ins) for p in plants]
+    same = [lp for lp in loops if lp.substeps == loops[0].substeps
+            and lp.levels == loops[0].levels]
+    assert len(same) >= 2  # the box's draws share the substep need here
+    assert all(lp.step_function() is same[0].step_function() for lp in same)
+
+
+def test_compiled_batch_equals_single_runs(lugre_config, controller):
+    """The batch compiled to C (``jit=True``) against single runs on CasADi's virtual machine
+    (``jit=False``), same plants and seeds: the same IEEE operations, so equal to the
+    integrator's tolerance; 1e-9 relative on the metrics leaves room for a compiler's
+    different rounding of a library call, far below the 0.1 nm accuracy of the engine on
+    errors of ~10 nm."""
+    res = run_batch(lugre_config, PARAM_DRAWS, duration=DURATION, controller=controller,
+                    jit=True)
+    rig = Rig(lugre_config)
+    for i, d in enumerate(PARAM_DRAWS):
+        loop = closedloop.ClosedLoop(d.plant(lugre_config.plant), controller, rig.instruments,
+                                     jit=False)
+        ref = run_metrics(loop.run(DURATION, lugre_config.reference, seed=d.seed))
+        for m in METRICS:
+            if math.isnan(ref[m]):
+                assert math.isnan(res[m][i])
+            else:
+                assert res[m][i] == pytest.approx(ref[m], rel=1e-9, abs=1e-12), (i, m)
+    assert res["finite"].all()

@@ -19,7 +19,7 @@ from smcdesign.controllers import (
 from smcdesign.friction import LuGreParams
 from smcdesign.plants import BallScrewParams, reduced_order_model
 from smcdesign.rig import testbed as tbmod
-from smcdesign.sim import ClosedLoop, Instruments, Simulator
+from smcdesign.sim import ClosedLoop, Instruments, Simulator, refined_step
 from smcdesign.sim.references import Sine, Step
 
 #: Friction small enough to be irrelevant: |F| <= fs = 1e-12 N·m against control torques
@@ -37,10 +37,15 @@ def python_loop(loop: ClosedLoop, reference, n: int, seed: int) -> dict[str, np.
     """The loop of :mod:`smcdesign.sim.closedloop` written out sample by sample in Python.
 
     Same noise draw (``default_rng(seed).normal(0, std, n)``), same quantizer, the numeric
-    ``controller.step`` and the plant's ZOH step ``Simulator.step``.
+    ``controller.step`` and the plant's ZOH step with the substeps and refinement levels of
+    the loop's last run (:func:`refined_step` on the plant's own ``f``; the loop integrates
+    its parametric rewrite of the same dynamics).
     """
     plant, ctrl, ins = loop.plant, loop.controller, loop.instruments
-    step = Simulator(plant, loop.T, substeps=loop.substeps).step
+    n_sub = loop.last_substeps or loop.substeps
+    levels = loop.levels_for(n_sub)
+    step = (Simulator(plant, loop.T, substeps=n_sub).step if levels is None
+            else refined_step(plant, loop.T, n_sub, levels))
     tk = loop.T * np.arange(n)
     ref = np.vstack(reference.evaluate(tk))
     rng = np.random.default_rng(seed)
@@ -57,7 +62,7 @@ def python_loop(loop: ClosedLoop, reference, n: int, seed: int) -> dict[str, np.
         v_sat = min(ins.u_max, max(-ins.u_max, v))
         v_app = v_pend if ins.delay == 1 else v_sat
         v_pend = v_sat
-        x = np.asarray(step(x, plant.mech.k_u * v_app)).ravel()
+        x = np.asarray(step(x, plant.actuator_gain * v_app)).ravel()
         xs.append(x)
         ys.append(y)
         vc.append(v_sat)
@@ -167,7 +172,8 @@ def test_noise_is_the_seeded_gaussian_draw():
 @pytest.mark.parametrize("delay", [0, 1])
 def test_one_sample_delay(tb, delay):
     """delay=1: the value applied over [t_k, t_k+1) is the command of sample k−1 (0 at k=0);
-    delay=0: the command itself. The torque is the true K_u times the applied voltage."""
+    delay=0: the command itself. The torque is the true K_u (the plant's actuator gain,
+    which the rig may set off the data sheet's) times the applied voltage."""
     ins = dataclasses.replace(tb.instruments, delay=delay)
     tbd = dataclasses.replace(tb, instruments=ins)
     res = tbd.closed_loop(tbd.smc()).run(n_steps=300, reference=Sine(1e-6, 2.0))
@@ -178,7 +184,7 @@ def test_one_sample_delay(tb, delay):
         np.testing.assert_array_equal(va[1:], vc[:-1])
     else:
         np.testing.assert_array_equal(va, vc)
-    np.testing.assert_array_equal(res.u, tb.mech.k_u * va)
+    np.testing.assert_array_equal(res.u, tb.true_plant().actuator_gain * va)
 
 
 def test_dac_saturation():

@@ -238,13 +238,17 @@ def test_explicit_substeps_are_bounded(reduced):
 
 
 def test_closed_loop_substeps_are_bounded(tb):
-    """The DAC bounds the loop's torque, so its substeps are those of the actuator limit;
-    even a degenerate friction set (tiny Coulomb level and Stribeck velocity) stays within
-    the caps, base and refined."""
+    """The DAC bounds the loop's torque, so its worst-case substeps (the guard's re-run) are
+    those of the actuator limit and the speed rule's count is at most that; even a degenerate
+    friction set (tiny Coulomb level and Stribeck velocity) stays within the caps, base and
+    refined."""
     loop = tb.closed_loop(tb.smc())
-    assert loop.substeps == integrators.default_substeps(tb.true_plant(), tb.T) == 35
-    assert loop.levels is not None
-    assert loop.substeps * 2**loop.levels <= integrators.MAX_REFINED_SUBSTEPS
+    assert loop.substeps_worst == integrators.default_substeps(tb.true_plant(), tb.T)
+    assert loop.substeps <= loop.substeps_worst
+    for n in (loop.substeps, loop.substeps_worst):
+        levels = loop.levels_for(n)
+        assert levels is not None
+        assert n * 2**levels <= integrators.MAX_REFINED_SUBSTEPS
     degenerate = two_mass_model(tb.mech, LuGreParams(sigma0=1e6, sigma1=0.04, sigma2=1e-9,
                                                      fc=1e-300, fs=0.04, vs=1e-9))
     n = integrators.default_substeps(degenerate, tb.T)
