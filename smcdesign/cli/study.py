@@ -3,7 +3,7 @@
 ::
 
     smcdesign reproduce --out DIR [--config RIG.toml] [--quick] [--nominal identified|config]
-                        [--format png|pdf|svg]
+                        [--eta data|config] [--format png|pdf|svg]
     smcdesign simulate  --config RUN.toml --out RUN.csv
 
 The work is done by :func:`smcdesign.study.run.run_study` and
@@ -46,14 +46,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(written, inputs)
     if args.config is not None:
         cfg = Path(args.config).resolve()
-        for sub in ("figures", "identification"):
+        for sub in ("figures", "identification", "calibration"):
             if (out / sub).resolve() in cfg.parents:
                 raise ValueError(f"--out {str(out)!r} would overwrite an input (--config "
                                  f"{str(args.config)!r} is inside {str(out / sub)!r}, "
                                  "which reproduce writes)")
     tb = Testbed.load(args.config) if args.config else None
     res = run_study(args.out, testbed=tb, quick=args.quick, nominal=args.nominal,
-                    fig_format=args.format, progress=not args.quiet)
+                    fig_format=args.format, progress=not args.quiet, eta=args.eta)
     n_yes = sum(c["reproduced"] == "yes" for c in res.claims)
     summary(args, f"wrote {Path(args.out) / 'report.md'}: {n_yes}/{len(res.claims)} claims "
                   "reproduced")
@@ -95,6 +95,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--nominal", choices=("identified", "config"), default="identified",
                    help="controller model: identified on the rig first (default) or the "
                    "testbed's [nominal] hand estimate")
+    p.add_argument("--eta", choices=("data", "config"), default="data",
+                   help="η and the conventional K: from a calibration run's measured "
+                   "|u - u_m| (default; design.rules.gains_from_data) or [controller] eta "
+                   "with K = mean of the variable gain (the paper's rule)")
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
                    help="file format of the figures in figures/ (default: png); the report "
                    "links the files written")

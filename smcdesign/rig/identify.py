@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from smcdesign.friction.lugre import LuGreParams
@@ -35,7 +35,11 @@ class IdentifiedModel:
     sweep : MeasuredData or None
         The constant-velocity sweep the static map was fitted to (paper Fig. 2 data).
     warnings : list of str
-        Identification warnings raised on the way (e.g. a poorly determined vs).
+        Identification warnings raised on the way (e.g. a poorly determined vs), including
+        one per fit that did not converge.
+    convergence : dict
+        Fit name (``"static"``, ``"drive"``, ``"dynamic"``) → ``{"success": bool,
+        "message": str}`` of that fit's result (:attr:`success` is their conjunction).
     """
 
     friction: LuGreParams
@@ -45,10 +49,18 @@ class IdentifiedModel:
     dynamic_fit: dict[str, Any]
     warnings: tuple[str, ...] = ()
     sweep: Any = None
+    convergence: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        """True when every fit reported convergence (``success``)."""
+        return all(bool(c.get("success")) for c in self.convergence.values())
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict."""
         return {
+            "success": self.success,
+            "convergence": {k: dict(v) for k, v in self.convergence.items()},
             "friction": self.friction.to_dict(),
             "inertia": self.inertia,
             "static_fit": self.static_fit,
@@ -68,8 +80,8 @@ def identify_testbed(
     """Run the virtual experiments on the paper's testbed and identify friction and inertia.
 
     :func:`identify_rig` with the testbed's true plant, sample time and instruments, a sweep
-    of 0.005–1.5 rad/s of screw speed (4 µm/s – 1.2 mm/s of slide) and 2 mN·m of torque
-    noise.
+    of 0.005–1.5 rad/s of screw speed (4 µm/s – 1.2 mm/s of slide), 2 mN·m of torque
+    noise and a presliding experiment of 50 ms per level and a 0.3 s ramp.
 
     Parameters
     ----------
@@ -87,9 +99,14 @@ def identify_testbed(
     -------
     IdentifiedModel
     """
+    # presliding: 50 ms per level and a 0.3 s ramp (4000 samples, half of identify_rig's
+    # default, half the dynamic fit's cost): the presliding mode (≈ 100 Hz, ζ ≈ 0.07 at the
+    # slide) has rung down within 50 ms; σ0, σ1 stay within two standard errors of those
+    # from the default-length experiment (tests/rig/test_experiments.py checks it)
     return identify_rig(tb.true_plant(), tb.T, tb.instruments, speeds=(0.005, 1.5),
                         seed=seed, force_noise_std=torque_noise_std,
-                        sweep_bandwidth_hz=sweep_bandwidth_hz)
+                        sweep_bandwidth_hz=sweep_bandwidth_hz, presliding_hold=0.05,
+                        presliding_ramp=0.3)
 
 
 def identify_rig(
@@ -144,8 +161,9 @@ def identify_rig(
         experiment [s] (the dynamic fit's cost grows with the number of samples).
     dynamic_options : mapping, optional
         Options of :class:`~smcdesign.identification.DynamicFrictionFit` (``max_iter``,
-        ``tol``, ``shooting_interval``, ...). Whether that fit converged is in
-        ``dynamic_fit["success"]`` and ``["message"]`` of the result.
+        ``tol``, ``shooting_interval``, ...). Whether each fit converged is in
+        :attr:`IdentifiedModel.convergence` (and each fit's ``"success"``/``"message"``);
+        a fit that did not converge is also a warning (and in ``warnings``).
     progress : bool or callable, optional
         Progress over the six stages (three experiments, three fits): ``True`` for a bar on
         stderr when it is a terminal, or a callable ``(i, n)``.
@@ -188,13 +206,29 @@ def identify_rig(
                                  **dict(dynamic_options or {})).fit(pre)
         stages.step()
     stages.close()
-    msgs = tuple(str(w.message) for w in caught)
+    msgs = [str(w.message) for w in caught]
+    convergence = {name: _convergence(fit) for name, fit in
+                   (("static", static), ("drive", drive), ("dynamic", dyn))}
+    for name, c in convergence.items():
+        if not c["success"]:
+            msg = (f"the {name} fit did not converge ({c['message']}); its parameters are "
+                   "the last iterate, not a converged estimate")
+            warnings.warn(msg, stacklevel=2)
+            msgs.append(msg)
     return IdentifiedModel(
+        convergence=convergence,
         friction=dyn.params_,
         inertia=inertia,
         static_fit=static.result_.to_dict(),
         drive_fit=drive.result_.to_dict(),
         dynamic_fit=dyn.result_.to_dict(),
-        warnings=msgs,
+        warnings=tuple(msgs),
         sweep=sweep,
     )
+
+
+def _convergence(fit: Any) -> dict[str, Any]:
+    """``success`` and ``message`` of a fitted estimator's result (False if it has none)."""
+    res = getattr(fit, "result_", None)
+    return {"success": bool(getattr(res, "success", False)),
+            "message": str(getattr(res, "message", "no convergence report"))}

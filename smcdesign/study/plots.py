@@ -32,6 +32,7 @@ __all__ = [
     "voltage_figure",
     "gain_figure",
     "step_figure",
+    "sine_experiment_figure",
     "comparison_figure",
     "regime_figure",
     "decimate",
@@ -73,9 +74,11 @@ def _fmt_quantity(value: float, unit: str) -> str:
 def sine_parameters(t: ArrayLike, r: ArrayLike) -> tuple[float, float]:
     """Peak amplitude and frequency [Hz] of a sampled sine reference ``r(t)``.
 
-    A least-squares fit of ``c + a sin(2π f t) + b cos(2π f t)``: ``f`` on a log grid from a
-    quarter cycle per record to a tenth of the Nyquist frequency, refined around the best
-    point; the amplitude is ``hypot(a, b)``. Works on records shorter than a period.
+    A least-squares fit of ``c + a sin(2π f t) + b cos(2π f t)``: ``f`` refined around the
+    peak of the zero-padded spectrum when the record holds at least 1.5 cycles, otherwise
+    around the best point of a log grid from a quarter cycle per record to a tenth of the
+    Nyquist frequency; the amplitude is ``hypot(a, b)``. Works on records shorter than a
+    period.
     """
     from scipy.optimize import minimize_scalar
 
@@ -96,10 +99,24 @@ def sine_parameters(t: ArrayLike, r: ArrayLike) -> tuple[float, float]:
         return float(np.sum((A @ coef - rr) ** 2)), coef
 
     lo, hi = 0.25 / span, max(0.05 / dt, 0.5 / span)
-    grid = np.geomspace(lo, hi, 400)
-    cost = [fit(f)[0] for f in grid]
-    i = int(np.argmin(cost))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    # a record of at least 1.5 cycles: the peak of the zero-padded spectrum is within half
+    # a natural bin (1/span) of the frequency, so the refinement brackets it; shorter
+    # records search the log grid (the spectral peak is then biased by the record's edges)
+    nfft = 1 << int(np.ceil(np.log2(8 * rr.size)))
+    spec = np.abs(np.fft.rfft(rr - rr.mean(), nfft))
+    freqs = np.fft.rfftfreq(nfft, dt)
+    k = int(np.argmax(spec[1:])) + 1
+    f_peak = float(freqs[k])
+    if f_peak * span >= 1.5 and lo <= f_peak <= hi:
+        grid = np.array([f_peak])
+        a, b = max(lo, f_peak - 0.5 / span), min(hi, f_peak + 0.5 / span)
+        cost = [fit(f_peak)[0]]
+        i = 0
+    else:
+        grid = np.geomspace(lo, hi, 400)
+        cost = [fit(f)[0] for f in grid]
+        i = int(np.argmin(cost))
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     best = minimize_scalar(lambda f: fit(f)[0], bounds=(a, b), method="bounded",
                            options={"xatol": 1e-9 * b})
     f = float(best.x) if best.fun <= cost[i] else float(grid[i])
@@ -169,8 +186,16 @@ def _fig(nrows: int = 1, height: float = 3.2, ncols: int = 1,
     import matplotlib.pyplot as plt
 
     h = height * nrows
-    fig, ax = plt.subplots(nrows, ncols, figsize=(width, h), sharex=nrows > 1 or ncols > 1,
+    # columns of a grid show different quantities on x: share it within a column only
+    fig, ax = plt.subplots(nrows, ncols, figsize=(width, h),
+                           sharex="col" if ncols > 1 else nrows > 1,
                            squeeze=not (nrows > 1 and ncols > 1))
+    from matplotlib.ticker import MaxNLocator
+
+    # at most ~4 labelled y ticks per panel: enough to read a value, less text to render
+    # (a log or symlog scale set later replaces the locator)
+    for a in np.ravel(ax):
+        a.yaxis.set_major_locator(MaxNLocator(nbins=4))
     left, right, top, bottom, gap = _MARGINS
     fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / h,
                         bottom=bottom / h, hspace=gap / (height - gap),
@@ -352,6 +377,55 @@ def gain_figure(t: ArrayLike, K: ArrayLike, title: str, K_fixed: float | None = 
     return fig
 
 
+def sine_experiment_figure(t: ArrayLike, r: ArrayLike, y: ArrayLike, v: ArrayLike,
+                           title: str, K: ArrayLike | None = None,
+                           K_fixed: float | None = None, *, unit: str = "m") -> Any:
+    """One tracking experiment in one figure: Figs. 4–6 (or 9–10) stacked on one time axis.
+
+    Panels: reference (dashed) and measured position; tracking error; control voltage (its
+    switching band behind the low-passed command); and, when ``K`` is given, the switching
+    gain with its moving average and ``K_fixed`` (the mean) as a dashed line. One figure
+    instead of three: the same traces for less than half the rendering cost (shared tick
+    labels, one title, one file).
+    """
+    n = 4 if K is not None else 3
+    fig, ax = _fig(n, 1.9)
+    tt = np.asarray(t, dtype=float)
+    rr = np.asarray(r, dtype=float)
+    yy = np.asarray(y, dtype=float)
+    scale, label = si_scale(np.concatenate([rr, yy]), unit)
+    ax[0].plot(*decimate(tt, rr * scale), "--", label="reference")
+    ax[0].plot(*decimate(tt, yy * scale), "-", lw=1, label="measured")
+    ax[0].set_ylabel(f"position [{label}]")
+    ax[0].legend(fontsize=7, loc="upper right")
+    ax[0].set_title(title, fontsize=10)
+    err = rr - yy
+    escale, elabel = si_scale(err, unit)
+    ax[1].plot(*decimate(tt, err * escale), lw=0.8)
+    ax[1].set_ylabel(f"error [{elabel}]")
+    _plot_command(ax[2], tt, v, "control voltage")
+    ax[2].set_ylabel("control [V]")
+    if K is not None:
+        kk = np.asarray(K, dtype=float)
+        mean, _, _, nw = _smooth_and_band(tt, kk)
+        ax[3].plot(*decimate(tt, kk), lw=0.5, color="C0", alpha=0.45,
+                   label="variable K (per sample)")
+        if nw > 1:
+            ms = nw * float(np.median(np.diff(tt))) * 1e3
+            stride = max(1, tt.size // DECIMATE_BUCKETS)
+            ax[3].plot(tt[::stride], mean[::stride], lw=1.2, color="C0",
+                       label=f"K, {ms:.3g} ms moving average")
+        if K_fixed is not None:
+            ax[3].axhline(K_fixed, color="C3", ls="--", label=f"mean = {K_fixed:.3f} V")
+        ax[3].legend(fontsize=7, loc="upper right")
+        ax[3].set_ylim(bottom=min(0.0, float(np.nanmin(kk))) if kk.size else 0.0)
+        ax[3].set_ylabel("gain K [V]")
+    ax[-1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    return fig
+
+
 def step_figure(t: ArrayLike, r: ArrayLike, y: ArrayLike, v: ArrayLike, title: str,
                 *, unit: str = "m") -> Any:
     """Figs. 7/8/11/12: positioning response and its control voltage."""
@@ -423,4 +497,6 @@ def regime_figure(doc: dict[str, Any], title: str) -> Any:
     ax[1, 0].set_ylabel("band vibration [nm]")
     ax[0, 0].legend(fontsize=6, loc="best")
     fig.suptitle(title, fontsize=10)
+    # room for the suptitle above the column titles
+    fig.subplots_adjust(top=1 - 0.7 / fig.get_figheight())
     return fig

@@ -18,17 +18,14 @@ __all__ = ["PAPER_FIGURES"]
 
 #: Which of our figures reproduces which of the paper's.
 PAPER_FIGURES = {
-    "vgsmc_sine_1um_2hz_track": "Fig. 4 (proposed, 1 µm 2 Hz tracking)",
-    "vgsmc_sine_1um_2hz_volts": "Fig. 5 (proposed, control voltage)",
-    "vgsmc_sine_1um_2hz_K": "Fig. 6 (variable switching gain)",
+    "vgsmc_sine_1um_2hz": "Figs. 4–6 (proposed, 1 µm 2 Hz: tracking, control voltage, "
+                          "variable switching gain)",
     "vgsmc_step_1um_step": "Fig. 7 (proposed, 1 µm step)",
     "vgsmc_step_2p5um_step": "Fig. 8 (proposed, 2.5 µm step)",
-    "smc_sine_1um_2hz_track": "Fig. 9 (conventional, 1 µm 2 Hz tracking)",
-    "smc_sine_1um_2hz_volts": "Fig. 10 (conventional, control voltage)",
+    "smc_sine_1um_2hz": "Figs. 9–10 (conventional, 1 µm 2 Hz: tracking, control voltage)",
     "smc_step_1um_step": "Fig. 11 (conventional, 1 µm step)",
     "smc_step_2p5um_step": "Fig. 12 (conventional, 2.5 µm step)",
-    "smc2x_sine_1um_2hz_track": "Text of Sec. 4 (conventional, K doubled)",
-    "smc2x_sine_1um_2hz_volts": "Text of Sec. 4 (conventional, K doubled)",
+    "smc2x_sine_1um_2hz": "Text of Sec. 4 (conventional, K doubled)",
 }
 
 
@@ -47,6 +44,15 @@ def _model_table(ex: dict[str, Any]) -> str:
         "`identification/`)." if src == "identified" else
         "F̂ and Ĵ are the hand estimate of the testbed's `[nominal]` table."
     )
+    ident = ex.get("identification") or {}
+    conv = ident.get("convergence") or {}
+    if conv:
+        bad = [k for k, c in conv.items() if not c["success"]]
+        head += (" Every fit converged (" + "; ".join(
+            f"{k}: {c['message']}" for k, c in conv.items()) + ")." if not bad else
+            " **Not converged: " + ", ".join(f"the {k} fit ({conv[k]['message']})"
+                                             for k in bad)
+            + "** — its values are the last iterate, not a converged estimate.")
     rows = [head, "", "| parameter | given to the controller | true (rig) | error |",
             "|---|---|---|---|"]
 
@@ -135,6 +141,51 @@ def _regime_section(rm: dict[str, Any], figs: dict[str, str]) -> list[str]:
     return lines
 
 
+def _gains_section(ex: dict[str, Any]) -> list[str]:
+    """How η and the conventional controller's K were chosen (from data, or as configured)."""
+    g = ex.get("gains_from_data")
+    resid = (ex.get("residual_disturbance") or {}).get("vgsmc_sine_1um_2hz")
+    lines = ["## η and K from measured data", ""]
+    if not g:
+        lines += [
+            f"η = {ex['eta_V']:.4g} V as configured (`[controller] eta`, `--eta config`); "
+            f"the conventional K = {ex['K_fixed_V']:.4f} V is the mean of the variable gain "
+            "on the proposed controller's sine test (the paper's rule).", ""]
+        return lines
+    lines += [
+        "Neither is set by hand (`--eta data`, the default). A calibration run of the "
+        f"proposed controller (causal pairing) on the sine with the configured η = "
+        f"{g['eta_config_V']:.4g} V measures d = u − u_m, the model error |J̃θ̈ + F̃| the "
+        "variable gain tracks (its signals: `calibration/vgsmc_calibration_sine.csv`). The "
+        f"rule (`smcdesign.design.rules.gains_from_data`): η = the {g['eta_quantile']:g}-"
+        "quantile of the one-sample growth |d[k]| − |d[k−1]| (so that the one-sample-old "
+        "gain K[k] = |d[k−1]| + η covers |d[k]|), and the conventional K = mean |d| + η, "
+        "the mean of the variable gain these data give.",
+        "",
+        "| | value |",
+        "|---|---|",
+        f"| samples (first {1e3 * g['skip_s']:g} ms skipped) | {g['n']} |",
+        rf"| mean / median \|u − u_m\| [mV] | {1e3 * g['mean_abs_V']:.2f} / "
+        f"{1e3 * g['median_abs_V']:.2f} |",
+        rf"| p95 / max \|u − u_m\| [mV] | {1e3 * g['p95_abs_V']:.2f} / "
+        f"{1e3 * g['max_abs_V']:.2f} |",
+        f"| η [mV] ({g['binding']}) | {1e3 * g['eta_V']:.2f} (configured: "
+        f"{1e3 * g['eta_config_V']:.2f}) |",
+        rf"| samples where \|d[k−1]\| + η ≥ \|d[k]\| | {100 * g['coverage']:.1f} % |",
+        f"| conventional K [mV] | {1e3 * g['K_V']:.2f} |",
+        *([rf"| true residual \|J̃θ̈ + F̃\| on the proposed controller's sine test, rms "
+           f"[mV] | {1e3 * resid['rms_V']:.2f} |"] if resid else []),
+        f"| mean variable gain of the proposed controller with this η [mV] | "
+        f"{1e3 * ex['K_mean_variable_V']:.2f} |",
+        "",
+        "Every experiment below and the regime map use this η; `smc` uses this K and "
+        "`smc2x` twice it (the boundary-layer and disturbance-state pairs keep the paper's "
+        "rule: K = mean of their own variable gain).",
+        "",
+    ]
+    return lines
+
+
 def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
     m = res.experiments
     ex = res.extra
@@ -162,6 +213,7 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
             f"rest {1e3 * resid['other_rms_V']:.1f} mV rms).",
             "",
         ]
+    lines += _gains_section(ex)
     lines += [
         "## The paper's claims beside the numbers measured here",
         "",
@@ -206,10 +258,14 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
         )
     lines += [
         "",
-        f"The conventional controller uses K = {ex['K_fixed_V']:.4f} V, the mean of the "
-        "variable gain measured on the proposed controller's sine test (the paper's rule), "
-        f"and twice that for `smc2x`; `smcbl` uses K = {ex['K_fixed_boundary_layer_V']:.4f} V, "
-        "the mean gain of `vgsmcbl`, with the same boundary layer.",
+        f"The conventional controller uses K = {ex['K_fixed_V']:.4f} V ("
+        + ("from the measured |u − u_m|: η and K from measured data, above"
+           if ex.get("gains_from_data") else
+           "the mean of the variable gain measured on the proposed controller's sine test, "
+           "the paper's rule")
+        + "), and twice that for `smc2x`; `smcbl` uses K = "
+        f"{ex['K_fixed_boundary_layer_V']:.4f} V, the mean gain of `vgsmcbl`, with the same "
+        "boundary layer.",
         "",
     ]
     lines += _regime_section(ex["regime_map"], figs)
@@ -304,9 +360,10 @@ def _report(res: StudyResult, tb: Testbed, figs: dict[str, str]) -> str:
         "- The rig is a model: the friction values, its effects, amplifier gain, "
         "interferometer and noise were chosen (each with its reason in `default.toml`) to "
         "match what the paper reports of its rig, not measured on it.",
-        "- The paper does not give λ, η or the Kalman tuning; the values used are in "
-        "`default.toml` (λ = "
-        f"{tb.design.lam:g} 1/s, η = {tb.design.eta:g} V).",
+        "- The paper does not give λ, η or the Kalman tuning; λ and the Kalman tuning are "
+        f"in `default.toml` (λ = {tb.design.lam:g} 1/s), η = {ex['eta_V']:.4g} V "
+        + ("came from the calibration run's data." if ex.get("gains_from_data") else
+           "is the configured value."),
         "",
     ]
     return "\n".join(lines)

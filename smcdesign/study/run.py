@@ -4,8 +4,11 @@
 variable-gain variant and the conventional controller with twice the gain, writes
 ``report.md``, ``metrics.json`` and ``figures/*.png`` (or ``.pdf``, ``.svg``: ``fig_format``;
 all atomically) and returns the metrics. The comparison is the paper's: the conventional SMC
-gets K = mean of the variable gain measured on the sine test, and 2K; nothing else differs
-between the controllers.
+gets the fixed K the proposed controller's gain amounts to, and 2K; nothing else differs
+between the controllers. By default η and that K come from measured data
+(:func:`calibrate_gains`: a calibration run's |u − u_m| distribution through
+:func:`smcdesign.design.rules.gains_from_data`); ``eta="config"`` keeps the configured η and
+K = mean of the variable gain on the sine test.
 
 This module does the computation; the claim table is :mod:`smcdesign.study.claims`, the
 Markdown report :mod:`smcdesign.study.report` and the figures :mod:`smcdesign.study.plots`.
@@ -22,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from smcdesign import __version__
-from smcdesign._core.io import atomic_savefig, atomic_write_text, json_safe
+from smcdesign._core.io import atomic_savefig, atomic_write_csv, atomic_write_text, json_safe
 from smcdesign.rig.testbed import Testbed
 from smcdesign.sim import SimResult
 from smcdesign.sim.chatter import chatter_metrics
@@ -37,6 +40,8 @@ __all__ = [
     "sweep_to_volts",
     "ideal_step_overshoot",
     "low_speed_thresholds",
+    "calibrate_gains",
+    "ETA_SOURCES",
 ]
 
 #: Durations of the paper's tests [s] (two periods of the 2 Hz sine; 0.5 s for steps).
@@ -60,6 +65,16 @@ STEP_RISE_TIME = 0.03
 #: Slowest |velocity| [m/s] up to which the Fig. 2 points count as the low-speed end, where
 #: the breakaway levels are read (above it the viscous term σ2 v adds to the level).
 LOW_SPEED = 20e-6
+#: Where η and the baseline's fixed K come from (``run_study(eta=...)``): ``"data"`` applies
+#: :func:`smcdesign.design.rules.gains_from_data` to a calibration run, ``"config"`` keeps
+#: ``[controller] eta`` and the paper's K = mean of the variable gain.
+ETA_SOURCES = ("data", "config")
+#: Quantile of the one-sample growth of |u − u_m| that η covers (gains_from_data): the
+#: one-sample-old gain exceeds the model error at 95 % of the calibration samples.
+ETA_QUANTILE = 0.95
+#: Start of the calibration run skipped by the rule [s]: the Kalman filter's initial
+#: transient (its slowest pole settles within a few ms at 5 kHz).
+CALIBRATION_SKIP = 0.01
 
 
 def friction_map(tb: Testbed, velocities: Any = None) -> dict[str, np.ndarray]:
@@ -151,16 +166,19 @@ class StudyResult:
     calibration: list[dict[str, Any]] = field(default_factory=list)
     beyond: list[dict[str, Any]] = field(default_factory=list)
     runs: dict[str, SimResult] = field(default_factory=dict)
+    calibration_run: SimResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "smcdesign": __version__,
             "experiments": self.experiments,
-            "extra": {k: v for k, v in self.extra.items() if k != "regime_map"},
+            "extra": {k: v for k, v in self.extra.items()
+                      if k not in ("regime_map", "gains_from_data")},
             "claims": self.claims,
             "calibration": self.calibration,
             "beyond_the_paper": self.beyond,
             "regime_map": self.extra.get("regime_map"),
+            "gains_from_data": self.extra.get("gains_from_data"),
         }
 
 
@@ -199,7 +217,43 @@ def _smc(tb: Testbed, *, gain: str = "variable", K: float = 0.0, phi: float | No
     return tb.smc(gain=gain, K=K, phi=phi, name=name)
 
 
-def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
+def calibrate_gains(tb: Testbed, run: SimResult) -> dict[str, Any]:
+    """η and the baseline's fixed K from a calibration run's |u − u_m| (issue #10, item 3).
+
+    ``run`` is the causal VGSMC on the sine with the configuration's η. Its logged gain is
+    K[k] = |u − u_m|[k] + η_config in the controller's own pairing (the torque that produced
+    the latest acceleration estimate against u_m[k]), so |u − u_m| = K − η_config exactly;
+    :func:`smcdesign.design.rules.gains_from_data` turns that distribution into η (the
+    :data:`ETA_QUANTILE` quantile of its one-sample growth) and K = mean|u − u_m| + η.
+
+    Returns
+    -------
+    dict
+        JSON-safe: ``eta_V``, ``K_V``, ``eta_config_V``, the distribution (``mean_abs_V``,
+        ``median_abs_V``, ``p95_abs_V``, ``max_abs_V``), ``coverage``, ``eta_quantile``,
+        ``skip_s``, ``n`` and ``binding``.
+    """
+    from smcdesign.design.rules import gains_from_data
+
+    d = np.asarray(run.signals["K"], float) - tb.design.eta
+    g = gains_from_data(d, np.zeros_like(d), eta_quantile=ETA_QUANTILE,
+                        start=int(round(CALIBRATION_SKIP / tb.T)))
+    return {
+        "rule": (f"eta = {ETA_QUANTILE:g}-quantile of |d[k]| - |d[k-1]|, K = mean|d| + eta, "
+                 "d = u - u_m of the calibration run (smcdesign.design.rules.gains_from_data)"),
+        "calibration_run": "vgsmc (causal), sine 1 um 2 Hz, eta from [controller]",
+        "eta_V": g.eta, "K_V": g.K, "eta_config_V": tb.design.eta,
+        "mean_abs_V": g.mean_abs, "median_abs_V": g.median_abs, "p95_abs_V": g.p95_abs,
+        "max_abs_V": g.max_abs, "coverage": g.coverage, "eta_quantile": g.eta_quantile,
+        "skip_s": CALIBRATION_SKIP, "n": g.n, "binding": g.binding,
+    }
+
+
+def _experiment_set(tb: Testbed, eta: str = "data"
+                    ) -> tuple[dict[str, SimResult], dict[str, Any], Testbed]:
+    """The study's runs; with ``eta="data"`` η and the baseline's K come from a calibration
+    run (:func:`calibrate_gains`). Returns the runs, their facts and the testbed whose
+    design carries the η used."""
     sine = Sine(1e-6, 2.0)
     steps = {"1um": Step(1e-6, t0=STEP_TIME), "2p5um": Step(2.5e-6, t0=STEP_TIME)}
     runs: dict[str, SimResult] = {}
@@ -210,15 +264,30 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     info["step_integral_preset"] = preset
     info["step_rise_time_s"] = STEP_RISE_TIME
     vg = tb.smc(gain="variable", pairing="causal")
+    first = tb.run(vg, sine, SINE_DURATION)
+    K_data: float | None = None
+    info["eta_source"] = eta
+    if eta == "data":
+        cal = calibrate_gains(tb, first)
+        info["gains_from_data"] = cal
+        info["calibration_run"] = first
+        K_data = float(cal["K_V"])
+        tb = dataclasses.replace(tb, design=dataclasses.replace(tb.design, eta=cal["eta_V"]))
+        vg = tb.smc(gain="variable", pairing="causal")
+        first = tb.run(vg, sine, SINE_DURATION)
+    info["eta_V"] = tb.design.eta
     vg_step = _smc(tb, gain="variable", preset=preset)
-    runs["vgsmc_sine_1um_2hz"] = tb.run(vg, sine, SINE_DURATION)
+    runs["vgsmc_sine_1um_2hz"] = first
     for k, ref in steps.items():
         runs[f"vgsmc_step_{k}"] = tb.run(vg_step, ref, STEP_DURATION)
     if preset:
         runs["vgsmc_step_1um_nopreset"] = tb.run(vg, steps["1um"], STEP_DURATION)
     runs["vgsmc_step_1um_shaped"] = tb.run(
         vg, Step(1e-6, t0=STEP_TIME, rise_time=STEP_RISE_TIME), STEP_DURATION)
-    K_mean = float(np.mean(runs["vgsmc_sine_1um_2hz"].signals["K"]))
+    # the baseline's K: from the data rule, or the paper's mean of the variable gain
+    K_vg = float(np.mean(runs["vgsmc_sine_1um_2hz"].signals["K"]))
+    info["K_mean_variable_V"] = K_vg
+    K_mean = K_vg if K_data is None else K_data
     info["K_fixed_V"] = K_mean
     smc = tb.smc(gain="fixed", K=K_mean)
     smc_step = _smc(tb, gain="fixed", K=K_mean, preset=preset)
@@ -255,7 +324,7 @@ def _experiment_set(tb: Testbed) -> tuple[dict[str, SimResult], dict[str, Any]]:
     runs["vgsmc_sine_1um_2hz_payload"] = heavy.run(vg, sine, SINE_DURATION)
     runs["smc_sine_1um_2hz_payload"] = heavy.run(smc, sine, SINE_DURATION)
     info["payload_kg"] = PAYLOAD
-    return runs, info
+    return runs, info, tb
 
 
 def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> float:
@@ -285,7 +354,7 @@ def ideal_step_overshoot(tb: Testbed, K: float, amplitude: float = 1e-6) -> floa
 
 def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
               quick: bool = False, nominal: str = "identified",
-              progress: Any = None, fig_format: str = "png") -> StudyResult:
+              progress: Any = None, fig_format: str = "png", eta: str = "data") -> StudyResult:
     """Run the paper's study on the virtual testbed and write the report to ``out_dir``.
 
     Parameters
@@ -306,6 +375,13 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         Stages`).
     fig_format : {"png", "pdf", "svg"}
         File format of every figure in ``figures/`` (the report links the files written).
+    eta : {"data", "config"}
+        Where η and the conventional controller's K come from. ``"data"`` (default): a
+        calibration run of the causal VGSMC on the 1 µm sine with ``[controller] eta`` as
+        the start, then η and K from its |u − u_m| distribution
+        (:func:`calibrate_gains`); every experiment and the regime map use that η. Its
+        signals are written to ``calibration/vgsmc_calibration_sine.csv``.
+        ``"config"``: η as configured and K = mean of the variable gain on the sine.
     """
     from smcdesign._core.progress import Stages
 
@@ -315,6 +391,8 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
 
     if nominal not in ("identified", "config"):
         raise ValueError(f"nominal must be 'identified' or 'config', got {nominal!r}")
+    if eta not in ETA_SOURCES:
+        raise ValueError(f"eta must be one of {list(ETA_SOURCES)}, got {eta!r}")
     if fig_format not in plots.FIGURE_FORMATS:
         raise ValueError(f"fig_format must be one of {list(plots.FIGURE_FORMATS)}, "
                          f"got {fig_format!r}")
@@ -336,6 +414,8 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
             atomic_write_text(out / "identification" / f"{name}_fit.json",
                               json.dumps(json_safe(doc), indent=2) + "\n")
         result.extra["identification"] = {
+            "success": ident.success,
+            "convergence": {k: dict(v) for k, v in ident.convergence.items()},
             "warnings": list(ident.warnings),
         }
     stages.step("friction map")
@@ -375,8 +455,16 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     }
 
     stages.step("closed-loop experiments")
-    runs, info = _experiment_set(tb)
+    runs, info, tb = _experiment_set(tb, eta)
     stages.step("metrics and figures")
+    result.calibration_run = info.pop("calibration_run", None)
+    if result.calibration_run is not None:
+        # the signals the rule and an independent check need, one row per sample
+        cal = result.calibration_run
+        n = cal.u.size
+        atomic_write_csv(out / "calibration" / "vgsmc_calibration_sine.csv",
+                         {"t": cal.t[:n], **{k: np.asarray(cal.signals[k])[:n] for k in
+                                             ("r", "y", "v_cmd", "u_m", "K")}}, digits=12)
     result.extra.update(info)
     result.runs = runs
     for name, res in runs.items():
@@ -424,7 +512,9 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
     # figures, in ``fig_format``; titles and units from each run's data
     def save(fig: Any, name: str) -> str:
         fname = f"{name}.{fig_format}"
-        atomic_savefig(fig, figs / fname, dpi=110)
+        # zlib level 3 instead of PIL's 6: a third of the encoding time, ~5 % larger files
+        opts = {"pil_kwargs": {"compress_level": 3}} if fig_format == "png" else {}
+        atomic_savefig(fig, figs / fname, dpi=110, **opts)
         import matplotlib.pyplot as plt
 
         plt.close(fig)
@@ -459,15 +549,12 @@ def run_study(out_dir: str | Path, *, testbed: Testbed | None = None,
         if name.endswith("_payload"):
             title = f"{title}, slide +{info['payload_kg']:g} kg"
         if "sine" in name:
-            test = plots.describe_sine(t, s["r"])
-            fig_paths[f"{name}_track"] = save(plots.tracking_figure(
-                t, s["r"], s["y"], f"{title}: {test}"), f"{name}_tracking")
-            fig_paths[f"{name}_volts"] = save(plots.voltage_figure(
-                t, s["v_cmd"], f"{title}: control voltage, {test}"), f"{name}_voltage")
-            if ctrl.startswith("vgsmc"):
-                fig_paths[f"{name}_K"] = save(plots.gain_figure(
-                    t, s["K"], f"{title}: switching gain, {test}", float(np.mean(s["K"]))),
-                    f"{name}_gain")
+            # tracking, error, control voltage (and the variable gain) in one figure
+            vg = ctrl.startswith("vgsmc")
+            fig_paths[name] = save(plots.sine_experiment_figure(
+                t, s["r"], s["y"], s["v_cmd"], f"{title}: {plots.describe_sine(t, s['r'])}",
+                K=s["K"] if vg else None, K_fixed=float(np.mean(s["K"])) if vg else None),
+                name)
         else:
             variant = next((v for k, v in step_variant.items() if name.endswith(k)),
                            "integral preset" if info["step_integral_preset"] else "")

@@ -48,11 +48,12 @@ def test_reproduce_writes_report_metrics_and_figures(study: Path) -> None:
 def test_reproduce_physics_of_the_study(study: Path) -> None:
     doc = json.loads((study / "metrics.json").read_text())
     ex = doc["experiments"]
-    # the paper's rule: conventional K = mean of the variable gain on the sine
-    assert ex["smc_sine_1um_2hz"]["K_mean_V"] == pytest.approx(
-        ex["vgsmc_sine_1um_2hz"]["K_mean_V"], rel=1e-12)
-    assert ex["smc2x_sine_1um_2hz"]["K_mean_V"] == pytest.approx(
-        2 * ex["vgsmc_sine_1um_2hz"]["K_mean_V"], rel=1e-12)
+    # η and K from data (the default): the conventional K is the rule's K, 2K for smc2x
+    # (a constant logged per sample: its mean is K to float rounding, rel 1e-12)
+    K = doc["gains_from_data"]["K_V"]
+    assert doc["extra"]["K_fixed_V"] == K
+    assert ex["smc_sine_1um_2hz"]["K_mean_V"] == pytest.approx(K, rel=1e-12)
+    assert ex["smc2x_sine_1um_2hz"]["K_mean_V"] == pytest.approx(2 * K, rel=1e-12)
     # the as-printed pairing winds K up far beyond the causal one (documented finding)
     assert ex["vgsmc_literal_sine_1um_2hz"]["K_max_V"] > 10 * ex["vgsmc_sine_1um_2hz"]["K_max_V"]
     # the causal gain stays bounded well inside the DAC range
@@ -80,6 +81,58 @@ def test_reproduce_claims_are_stated_with_a_verdict(study: Path) -> None:
     for head in ("## Calibration targets", "## Beyond the paper: this project's findings",
                  "## Regime map"):
         assert head in report, head
+
+
+def test_reproduce_eta_and_K_are_gains_from_data_on_the_saved_calibration_run(
+        study: Path) -> None:
+    from smcdesign.design.rules import gains_from_data
+
+    doc = json.loads((study / "metrics.json").read_text())
+    g = doc["gains_from_data"]
+    assert doc["extra"]["eta_source"] == "data"
+    data = np.genfromtxt(study / "calibration" / "vgsmc_calibration_sine.csv", delimiter=",",
+                         names=True)
+    t, v_cmd, u_m = data["t"], data["v_cmd"], data["u_m"]
+    T = float(t[1] - t[0])
+    delay = doc["extra"]["instruments"]["delay_samples"]
+    # the causal pairing of the Kalman front end: u applied over the last sample,
+    # v_cmd[k − 1 − delay], against u_m[k]; the rule skips g["skip_s"] of the record
+    u, um = v_cmd[:-1 - delay], u_m[1 + delay:]
+    start = int(round(g["skip_s"] / T)) - (1 + delay)
+    ref = gains_from_data(u, um, eta_quantile=g["eta_quantile"], start=start)
+    # the CSV keeps 12 significant digits of ~0.1 V values: 1e-12 V per sample, so 1e-9 V
+    # is a wide margin on a quantile and a mean of them
+    assert g["eta_V"] == pytest.approx(ref.eta, rel=0, abs=1e-9)
+    assert g["K_V"] == pytest.approx(ref.K, rel=0, abs=1e-9)
+    assert g["mean_abs_V"] == pytest.approx(ref.mean_abs, rel=0, abs=1e-9)
+    assert g["p95_abs_V"] == pytest.approx(ref.p95_abs, rel=0, abs=1e-9)
+    assert g["max_abs_V"] == pytest.approx(ref.max_abs, rel=0, abs=1e-9)
+    # the experiments ran with that η: the variable gain never drops below it
+    assert doc["extra"]["eta_V"] == g["eta_V"]
+    assert doc["experiments"]["vgsmc_sine_1um_2hz"]["K_mean_V"] > g["eta_V"]
+    report = (study / "report.md").read_text()
+    assert "## η and K from measured data" in report
+    assert f"{1e3 * g['eta_V']:.2f}" in report and f"{1e3 * g['K_V']:.2f}" in report
+
+
+def test_reproduce_states_whether_each_fit_converged(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    ident = doc["extra"]["identification"]
+    assert set(ident["convergence"]) == {"static", "drive", "dynamic"}
+    # the dynamic fit stops on stagnation and reports it as converged
+    assert ident["convergence"]["dynamic"]["success"] is True
+    assert ident["success"] is True
+    dyn = json.loads((study / "identification" / "dynamic_fit.json").read_text())
+    assert dyn["success"] is True
+    assert "Every fit converged" in (study / "report.md").read_text()
+
+
+def test_reproduce_draws_one_figure_per_tracking_experiment(study: Path) -> None:
+    doc = json.loads((study / "metrics.json").read_text())
+    figs = {p.name for p in (study / "figures").glob("*.png")}
+    for name in doc["experiments"]:
+        assert f"{name}.png" in figs, name
+    assert not any(n.endswith(("_tracking.png", "_voltage.png", "_gain.png")) for n in figs)
 
 
 def test_reproduce_writes_the_regime_map(study: Path) -> None:

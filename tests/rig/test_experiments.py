@@ -165,3 +165,23 @@ def test_presliding_on_a_linear_stage_is_the_bristle_spring(stage):
     assert true_swing == pytest.approx(expected, rel=0.01)  # the dynamic lag alone
     counts = x / ENCODER.quantization
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+
+
+@pytest.mark.slow
+def test_the_studys_short_presliding_experiment_keeps_sigma0_sigma1() -> None:
+    """identify_testbed's presliding experiment (50 ms levels, 0.3 s ramp) identifies σ0
+    and σ1 within two standard errors of the default-length one (0.1 s, 0.6 s) on the
+    default rig, and both fits converge."""
+    from smcdesign.rig.identify import identify_rig, identify_testbed
+    from smcdesign.rig.testbed import Testbed as Rig
+
+    tb = Rig.load()
+    short = identify_testbed(tb)
+    long = identify_rig(tb.true_plant(), tb.T, tb.instruments, speeds=(0.005, 1.5),
+                        seed=11, force_noise_std=2e-3, sweep_bandwidth_hz=50.0)
+    assert short.convergence["dynamic"]["success"] and long.convergence["dynamic"]["success"]
+    for key in ("sigma0", "sigma1"):
+        a, b = getattr(short.friction, key), getattr(long.friction, key)
+        # the standard errors of the two fits combined: a difference of two estimates
+        se = math.hypot(short.dynamic_fit["stderr"][key], long.dynamic_fit["stderr"][key])
+        assert abs(a - b) < 2 * se, (key, a, b, se)

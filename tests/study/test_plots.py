@@ -218,3 +218,36 @@ def test_regime_figure_has_a_column_per_sweep() -> None:
     assert len(fig.axes) == 4
     assert fig.axes[0].get_yscale() == "log"
     assert len(fig.axes[0].lines) == 5
+
+
+@pytest.mark.parametrize(("freq", "duration"), [(2.0, 1.0), (7.5, 0.3), (2.0, 0.5), (2.0, 0.75)])
+def test_sine_parameters_from_the_spectrum_peak_with_noise(freq: float, duration: float
+                                                           ) -> None:
+    """Records of at least 1.5 cycles take the spectral path (one cycle the grid); the known
+    sine is recovered through 2 nm of noise on 1 µm (0.1 %: the fit's error is ~noise/√N)."""
+    rng = np.random.default_rng(5)
+    t = np.arange(int(round(duration / T))) * T
+    r = 1e-6 * np.sin(2 * np.pi * freq * t + 0.7) + 2e-9 * rng.standard_normal(t.size)
+    amp, f = plots.sine_parameters(t, r)
+    assert amp == pytest.approx(1e-6, rel=1e-3)
+    assert f == pytest.approx(freq, rel=1e-3)
+
+
+def test_sine_experiment_figure_stacks_tracking_error_command_and_gain() -> None:
+    t, r, y = _sine_run(1e-6)
+    v = 0.3 * np.sign(np.sin(2 * np.pi * 700 * t))
+    K = 0.02 + 0.01 * np.abs(np.sin(2 * np.pi * 4 * t))
+    fig = plots.sine_experiment_figure(t, r, y, v, "proposed: 1 µm, 2 Hz sine", K=K,
+                                       K_fixed=float(K.mean()))
+    ax = fig.axes
+    assert len(ax) == 4
+    assert ax[0].get_title() == "proposed: 1 µm, 2 Hz sine"
+    assert [a.get_ylabel() for a in ax] == ["position [µm]", "error [nm]", "control [V]",
+                                            "gain K [V]"]
+    # the dashed mean line sits at K_fixed; every trace is decimated to the pixels
+    assert any(line.get_linestyle() == "--" and line.get_ydata()[0] == pytest.approx(K.mean())
+               for line in ax[3].lines)
+    assert all(np.size(line.get_xdata()) <= 2 * plots.DECIMATE_BUCKETS for a in ax
+               for line in a.lines)
+    fig3 = plots.sine_experiment_figure(t, r, y, v, "conventional")
+    assert len(fig3.axes) == 3
