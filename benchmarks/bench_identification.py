@@ -47,6 +47,21 @@ def _timed(label: str, fn, target: tuple[str, float] | None = None):  # type: ig
     return out
 
 
+def _repeated(label: str, fn, target: tuple[str, float], repeats: int):  # type: ignore[no-untyped-def]
+    """:func:`_timed` over ``repeats`` runs: the median is the target value (the machine is
+    shared: CPU time still varies with the other load), min and max its spread."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    med = float(np.median(times))
+    print(f"{label:<58s} {med:8.3f} s CPU (median of {repeats}; "
+          f"{min(times):.3f}-{max(times):.3f})")
+    print(f"target: {target[0]} = {med:.3g} s (goal <= {target[1]:g})")
+    return out
+
+
 def main() -> None:
     static = StaticFrictionParams.from_lugre(TRUE)
     rng = np.random.default_rng(0)
@@ -58,9 +73,9 @@ def main() -> None:
     fit = _timed("static fit, 10 000 points, asymmetric (least squares)",
                  lambda: StaticFrictionFit(asymmetric=True).fit(data))
     print(f"    fc={fit.params_.fc:.5g} fs={fit.params_.fs:.5g} vs={fit.params_.vs:.4g}")
-    rob = _timed("static fit, 10 000 points, asymmetric, robust (Huber)",
-                 lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data),
-                 ("static_fit_10k", 0.2))
+    rob = _repeated("static fit, 10 000 points, asymmetric, robust (Huber)",
+                    lambda: StaticFrictionFit(asymmetric=True, robust=True).fit(data),
+                    ("static_fit_10k", 0.2), repeats=7)
     print(f"    fc={rob.params_.fc:.5g} fs={rob.params_.fs:.5g} vs={rob.params_.vs:.4g}")
 
     example = load_data(resources.files("smcdesign") / "data" / "example_static_map.csv",

@@ -12,11 +12,22 @@ with a few columns (three in the static fit), for one of the losses
 * absolute values — :func:`_lad_lp` (exact, the dual linear programme with HiGHS) or
   :func:`_smoothed_l1_nnls` (the Huber kernel on an ε-smoothed L1, for many points).
 
+A search over an outer parameter only needs the values that can be its minimum: given
+``stop_above``, :func:`_huber_nnls_until` (and :func:`_smoothed_l1_nnls`) stop as soon as a
+dual lower bound of the optimum (:func:`_huber_dual_bound`) exceeds it.
+
+The kernels are many small iterations on a few thousand points, so what they cost is
+mostly per-call overhead: three unknowns are solved on Python floats (:func:`_solve_spd`,
+:func:`_nnls_gram3`, the closed-form eigenvalues of :func:`_min_max_eig_sym3`), and the
+line search evaluates only the points whose zone can change along the segment.
+
 :func:`_residual_scale` is the robust (MAD) residual scale. Nothing here knows about
 friction: the caller builds ``X`` and ``y`` and interprets ``θ``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,8 +92,67 @@ def _nnls_small(R: FloatArray, b: FloatArray) -> FloatArray:
     return best
 
 
+def _solve_spd(G: list[list[float]], c: list[float], cols: tuple[int, ...]) -> list[float]:
+    """Solution of ``G[cols, cols] x = c[cols]`` for 1–3 columns (Cramer's rule, floats).
+
+    For the well-conditioned (Jacobi-scaled, condition < 1e8) Gram matrices of
+    :func:`_nnls_gram` as accurate as an LU solve, without numpy's per-call overhead.
+    """
+    if len(cols) == 1:
+        i = cols[0]
+        return [c[i] / G[i][i]]
+    if len(cols) == 2:
+        i, j = cols
+        det = G[i][i] * G[j][j] - G[i][j] * G[j][i]
+        return [(c[i] * G[j][j] - G[i][j] * c[j]) / det,
+                (G[i][i] * c[j] - G[j][i] * c[i]) / det]
+    (a, b, e), (d, f, g), (h, k, m) = G
+    c0, c1, c2 = c
+    co0, co1, co2 = f * m - g * k, g * h - d * m, d * k - f * h  # cofactors of row 0
+    det = a * co0 + b * co1 + e * co2
+    return [(c0 * co0 + c1 * (e * k - b * m) + c2 * (b * g - e * f)) / det,
+            (c0 * co1 + c1 * (a * m - e * h) + c2 * (e * d - a * g)) / det,
+            (c0 * co2 + c1 * (b * h - a * k) + c2 * (a * f - b * d)) / det]
+
+
+#: The supports :func:`_nnls_gram` enumerates for three unknowns (all but the full one).
+_SUPPORTS_3 = ((0,), (1,), (2,), (0, 1), (0, 2), (1, 2))
+
+
 def _nnls_gram(G: FloatArray, c: FloatArray) -> FloatArray:
-    """Exact ``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` for a small well-conditioned SPD ``G``."""
+    """Exact ``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` for a small well-conditioned SPD ``G``.
+
+    The constrained optimum is the unconstrained one on its support, so the feasible
+    candidate with the lowest objective over all supports is the optimum (three unknowns:
+    the full solve, then 6 sub-supports, in floats: :func:`_solve_spd`).
+    """
+    if G.shape[0] != 3:
+        return _nnls_gram_general(G, c)
+    return np.array(_nnls_gram3(G.tolist(), c.tolist()))
+
+
+def _nnls_gram3(Gl: list[list[float]], cl: list[float]) -> list[float]:
+    """:func:`_nnls_gram` of three unknowns, on floats (see there)."""
+    full = _solve_spd(Gl, cl, (0, 1, 2))
+    if min(full) >= 0.0:
+        return full
+    best = [0.0, 0.0, 0.0]
+    best_val = 0.0  # θ = 0
+    for cols in _SUPPORTS_3:
+        sol = _solve_spd(Gl, cl, cols)
+        if min(sol) < 0.0:
+            continue
+        val = -sum(cl[j] * s for j, s in zip(cols, sol, strict=True))  # objective there
+        if val < best_val:
+            best = [0.0, 0.0, 0.0]
+            for j, s in zip(cols, sol, strict=True):
+                best[j] = s
+            best_val = val
+    return best
+
+
+def _nnls_gram_general(G: FloatArray, c: FloatArray) -> FloatArray:
+    """:func:`_nnls_gram` for any number of unknowns (numpy solves)."""
     p = G.shape[0]
     full = np.asarray(np.linalg.solve(G, c), float)
     if full.min() >= 0.0:
@@ -102,8 +172,47 @@ def _nnls_gram(G: FloatArray, c: FloatArray) -> FloatArray:
     return best
 
 
+def _min_max_eig_sym3(G: list[list[float]]) -> tuple[float, float]:
+    """Smallest and largest eigenvalue of a symmetric 3×3 matrix (closed form, floats).
+
+    The trigonometric solution of the characteristic cubic (O. K. Smith, 1961); absolute
+    error ≈ machine ε × the matrix norm, as numpy's ``eigvalsh``.
+    """
+    (a, b, c), (_, d, e), (_, _, f) = G
+    off = b * b + c * c + e * e
+    if off == 0.0:
+        return min(a, d, f), max(a, d, f)
+    q = (a + d + f) / 3.0
+    p = math.sqrt(((a - q) ** 2 + (d - q) ** 2 + (f - q) ** 2 + 2.0 * off) / 6.0)
+    a1, d1, f1 = (a - q) / p, (d - q) / p, (f - q) / p
+    b1, c1, e1 = b / p, c / p, e / p
+    half_det = 0.5 * (a1 * (d1 * f1 - e1 * e1) - b1 * (b1 * f1 - e1 * c1)
+                      + c1 * (b1 * e1 - d1 * c1))
+    phi = math.acos(min(max(half_det, -1.0), 1.0)) / 3.0
+    hi = q + 2.0 * p * math.cos(phi)
+    lo = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    return lo, hi
+
+
 def _nnls_normal(G: FloatArray, c: FloatArray) -> FloatArray | None:
-    """``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` with Jacobi scaling; None if ill-conditioned."""
+    """``argmin θᵀGθ − 2cᵀθ`` over ``θ >= 0`` with Jacobi scaling; None if ill-conditioned
+    (smallest eigenvalue of the scaled matrix <= 1e-8 × the largest)."""
+    if G.shape[0] != 3:
+        return _nnls_normal_general(G, c)
+    Gl, cl = G.tolist(), c.tolist()
+    d = [math.sqrt(g) if g > 0 else 0.0 for g in (Gl[0][0], Gl[1][1], Gl[2][2])]
+    if min(d) <= 0:
+        return None
+    Gs = [[Gl[i][j] / (d[i] * d[j]) for j in range(3)] for i in range(3)]
+    lo, hi = _min_max_eig_sym3(Gs)
+    if lo <= 1e-8 * hi:
+        return None
+    th = _nnls_gram3(Gs, [cl[i] / d[i] for i in range(3)])
+    return np.array([th[i] / d[i] for i in range(3)])
+
+
+def _nnls_normal_general(G: FloatArray, c: FloatArray) -> FloatArray | None:
+    """:func:`_nnls_normal` for any number of unknowns (numpy)."""
     d = np.sqrt(np.diag(G))
     if d.min() <= 0:
         return None
@@ -147,11 +256,22 @@ def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
     :data:`_LINE_RTOL` of the slope at 0 (the objective along the segment is then within
     that fraction of its decrease of the minimum: the callers' iterations converge on
     their own criterion, and a Newton step whose zones have settled lands on t = 1).
+
+    A point whose residual is beyond the threshold, on the same side, at both ends of the
+    segment stays there all along it (``r + t g`` is linear in t): its term of the slope is
+    the constant ``±m g``, summed once. Only the other points (those that cross or lie in
+    the quadratic zone: few for a small threshold) are evaluated at each trial t.
     """
+    r1 = r + g
+    fixed = (np.minimum(np.abs(r), np.abs(r1)) > m) & ((r > 0) == (r1 > 0))
+    const = m * float(np.where(fixed, np.sign(r), 0.0) @ g)
+    act = np.flatnonzero(~fixed)
+    ra, ga = r[act], g[act]
+
     def slope(t: float) -> tuple[float, float]:
-        rt = r + t * g
-        inside = np.abs(rt) <= m
-        return float(np.clip(rt, -m, m) @ g), float(g[inside] @ g[inside])
+        rt = ra + t * ga
+        gi = ga[np.abs(rt) <= m]
+        return const + float(np.minimum(np.maximum(rt, -m), m) @ ga), float(gi @ gi)
 
     d0, c0 = slope(0.0)
     if d0 >= 0.0:
@@ -180,8 +300,42 @@ def _huber_line(r: FloatArray, g: FloatArray, m: float) -> float:
     return t
 
 
+def _huber_dual_bound(X: FloatArray, y: FloatArray, r: FloatArray, m: float,
+                      col_sums: FloatArray) -> float:
+    """A lower bound of ``min Σ huber(X θ − y, m)`` over ``θ >= 0`` from residuals ``r``.
+
+    Weak duality: with ``huber(r) = max_u (u r − u²/4)`` over ``|u| <= 2m``, every ``u`` in
+    that box with ``Xᵀu >= 0`` gives ``Σ huber(Xθ − y) >= θᵀXᵀu − Σ(uᵢyᵢ + uᵢ²/4) >=
+    −Σ(uᵢyᵢ + uᵢ²/4)`` for all θ >= 0. ``u`` is the loss's derivative at ``r``
+    (``2 clip(r, −m, m)``: the bound is tight at the optimum), moved towards ``2m`` just
+    enough that ``Xᵀu >= 0`` (``col_sums = Xᵀ1``); ``−inf`` when no such move exists.
+    """
+    u = 2.0 * np.minimum(np.maximum(r, -m), m)
+    gu = u @ X
+    lam = 0.0
+    for j in np.flatnonzero(gu < 0.0):
+        room = 2.0 * m * col_sums[j] - gu[j]
+        if room <= 0.0:
+            return -math.inf
+        lam = max(lam, -gu[j] / room)
+    if lam > 1.0:
+        return -math.inf
+    if lam > 0.0:
+        u = (1.0 - lam) * u + lam * 2.0 * m
+    return -float(u @ y) - 0.25 * float(u @ u)
+
+
 def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> FloatArray:
-    """``argmin Σ huber(X θ − y, m)`` over ``θ >= 0``, started at the feasible ``th``.
+    """``argmin Σ huber(X θ − y, m)`` over ``θ >= 0``, started at the feasible ``th``
+    (:func:`_huber_nnls_until` without a stop)."""
+    return _huber_nnls_until(X, y, th, m, None)[0]
+
+
+def _huber_nnls_until(X: FloatArray, y: FloatArray, th: FloatArray, m: float,
+                      stop_above: float | None) -> tuple[FloatArray, bool]:
+    """``argmin Σ huber(X θ − y, m)`` over ``θ >= 0``, started at the feasible ``th``;
+    returns it and False — or, given ``stop_above``, stops as soon as a lower bound of the
+    minimum (:func:`_huber_dual_bound`) exceeds it and returns the current θ and True.
 
     Each iteration solves the current piecewise-quadratic model exactly under θ >= 0 (the
     points with |r| <= m quadratic, the others linear with their current sign: a Newton
@@ -190,26 +344,33 @@ def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> Float
     ``min(1, m / |r|)``), a majorise-minimise step that decreases it unless θ is optimal.
     Once the zones settle the Newton step lands on the optimum.
     """
+    p = X.shape[1]
     r = X @ th - y
-    obj = _huber_sum(np.abs(r), m)
+    ar = np.abs(r)
+    obj = _huber_sum(ar, m)
+    col_sums = X.sum(axis=0)
     for _ in range(_IRLS_MAXITER):
-        ar = np.abs(r)
-        lin = ar > m
-        quad = ~lin
+        if stop_above is not None and _huber_dual_bound(X, y, r, m, col_sums) > stop_above:
+            return th, True
+        quad = ar <= m
+        qi = np.flatnonzero(quad)
         new_th = None
-        if np.count_nonzero(quad) >= X.shape[1]:
-            Xq = X[quad]
-            cand = _nnls_normal(Xq.T @ Xq, Xq.T @ y[quad] - m * (X[lin].T @ np.sign(r[lin])))
+        if qi.size >= p:
+            Xq = X[qi]
+            # linear zone: Σ_lin sign(r) xᵢ, as X over all points with the quadratic ones 0
+            s_lin = np.where(quad, 0.0, np.sign(r))
+            cand = _nnls_normal(Xq.T @ Xq, Xq.T @ y[qi] - m * (s_lin @ X))
             if cand is not None:
                 step = cand - th
                 g = X @ step
                 t = _huber_line(r, g, m)
                 trial_r = r + t * g
-                val = _huber_sum(np.abs(trial_r), m)
+                trial_ar = np.abs(trial_r)
+                val = _huber_sum(trial_ar, m)
                 if val < obj:
-                    new_th, new_r, new_obj = th + t * step, trial_r, val
+                    new_th, new_r, new_ar, new_obj = th + t * step, trial_r, trial_ar, val
         if new_th is None:
-            w = np.where(lin, m / np.where(lin, ar, 1.0), 1.0)
+            w = np.where(quad, 1.0, m / np.where(quad, 1.0, ar))
             step = _weighted_nnls(X, y, w) - th
             # the IRLS step, extended up to 10× (as far as θ >= 0 allows) by the line
             # search: plain IRLS creeps when the Huber threshold is small
@@ -219,18 +380,20 @@ def _huber_nnls(X: FloatArray, y: FloatArray, th: FloatArray, m: float) -> Float
             g = X @ step
             t = t_max * _huber_line(r, t_max * g, m)
             trial_r = r + t * g
-            val = _huber_sum(np.abs(trial_r), m)
+            trial_ar = np.abs(trial_r)
+            val = _huber_sum(trial_ar, m)
             if not val < obj:
                 break
-            new_th, new_r, new_obj = th + t * step, trial_r, val
+            new_th, new_r, new_ar, new_obj = th + t * step, trial_r, trial_ar, val
         done = obj - new_obj <= _IRLS_RTOL * new_obj
-        th, r, obj = np.maximum(new_th, 0.0), new_r, new_obj
+        th, r, ar, obj = np.maximum(new_th, 0.0), new_r, new_ar, new_obj
         if done:
             break
-    return th
+    return th, False
 
 
-def _smoothed_l1_nnls(X: FloatArray, y: FloatArray, th: FloatArray) -> FloatArray:
+def _smoothed_l1_nnls(X: FloatArray, y: FloatArray, th: FloatArray,
+                      stop_above: float | None = None) -> tuple[FloatArray, bool]:
     """Approximately ``argmin Σ|X θ − y|`` over ``θ >= 0``, started at ``th``.
 
     The loss is a Huber with a small threshold ε (``_L1_EPS`` times the median absolute
@@ -240,9 +403,14 @@ def _smoothed_l1_nnls(X: FloatArray, y: FloatArray, th: FloatArray) -> FloatArra
     take over where it is not). Good enough to *locate* an optimum over an outer parameter
     (its L1 objective is within ≈ ε·n of the optimum); not an exact L1 solve (see
     :func:`_lad_lp`).
+
+    ``stop_above``: a bound on the L1 objective ``Σ|X θ − y|``; the solve stops (returns
+    True) once the minimum provably exceeds it (``Σ|r| >= Σ huber(r, ε) / 2ε``, and the
+    dual bound of the latter, :func:`_huber_dual_bound`).
     """
     m = _L1_EPS * max(float(np.median(np.abs(X @ th - y))), 1e-300)
-    return _huber_nnls(X, y, th, m)
+    stop = None if stop_above is None else 2.0 * m * stop_above
+    return _huber_nnls_until(X, y, th, m, stop)
 
 
 def _huber(r: FloatArray, m: float) -> FloatArray:

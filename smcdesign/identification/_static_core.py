@@ -13,10 +13,15 @@ The L1 stage searches the whole vs grid; each Huber stage first evaluates the gr
 in a bracket around the previous stage's vs, and the whole grid when its best point is at
 the end of the bracket.
 
-With ``stribeck="either"`` every stage searches both signs of the Stribeck term (two
-cones, see :mod:`~smcdesign.identification._static_side`) at every vs it evaluates: deciding
-the sign once (from the least-squares profile) is not safe — outliers at the slowest speeds
-can fake a stiction peak that only the robust loss sees through.
+With ``stribeck="either"`` every stage searches both signs of the Stribeck term (one
+non-negative problem, see :mod:`~smcdesign.identification._static_side`) at every vs it
+evaluates: deciding the sign once (from the least-squares profile) is not safe — outliers
+at the slowest speeds can fake a stiction peak that only the robust loss sees through.
+
+Cost (issue 11): a robust grid evaluation stops as soon as its optimum is provably above
+the best grid value so far (only the argmin is refined), the refinement starts from the
+best grid point's solution, and no vs is solved twice; the estimate is that of solving
+every grid point to convergence (tests/identification/test_static_reference.py).
 """
 
 from __future__ import annotations

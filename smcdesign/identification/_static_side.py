@@ -37,7 +37,7 @@ from smcdesign.identification._common import FitSolverError
 from smcdesign.identification._robust_ls import (
     _L1_LP_MAX_N,
     _huber,
-    _huber_nnls,
+    _huber_nnls_until,
     _lad_lp,
     _smoothed_l1_nnls,
     _weighted_nnls,
@@ -113,6 +113,9 @@ class _SideProblem:
         self.stribeck = stribeck
         # last θ of profile(), data units, per cone (warm starts)
         self._warm: dict[str, FloatArray] = {}
+        # profile evaluations done, by (vs, δ, cone): the search revisits its best point
+        # (the refinement's end, the final solve's zones)
+        self._done: dict[tuple[float, float, str], tuple[float, FloatArray]] = {}
 
     # -- shared pieces ------------------------------------------------------------------
     def _design(self, vs: float, delta: float, branch: str) -> tuple[FloatArray, FloatArray]:
@@ -144,12 +147,23 @@ class _SideProblem:
         return float(np.sum(r**2))
 
     # -- numpy: profile evaluations -----------------------------------------------------
-    def profile(self, vs: float, delta: float) -> tuple[float, FloatArray]:
-        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (numpy solver)."""
-        obj, th = self._profile_branch(vs, delta, self.stribeck)
+    def profile(self, vs: float, delta: float,
+                above: float | None = None) -> tuple[float, FloatArray]:
+        """Optimal objective and (Fc, Fs−Fc, σ2) in data units (numpy solver).
+
+        ``above``: the caller only needs the value if it is at most this (a search's best
+        so far); a robust solve stops as soon as its optimum provably exceeds it and returns
+        ``inf`` with the current θ (see :func:`~smcdesign.identification._robust_ls.
+        _huber_nnls_until`).
+        """
+        obj, th = self._profile_branch(vs, delta, self.stribeck, above)
         return obj, self._natural(th, self.stribeck)
 
-    def _profile_branch(self, vs: float, delta: float, branch: str) -> tuple[float, FloatArray]:
+    def _profile_branch(self, vs: float, delta: float, branch: str,
+                        above: float | None = None) -> tuple[float, FloatArray]:
+        done = self._done.get((vs, delta, branch))
+        if done is not None:
+            return done[0], done[1].copy()
         X, norms = self._design(vs, delta, branch)
         Xs = X / norms
         ys = self.y / self.scale
@@ -161,22 +175,35 @@ class _SideProblem:
         elif th_lp is not None:
             th_s = th_lp
         else:
-            th_s = self._irls(Xs, ys, norms, branch)
+            th_s, pruned = self._irls(Xs, ys, norms, branch, above)
+            if pruned:
+                self._warm[branch] = np.maximum(th_s, 0.0) / norms * self.scale
+                return math.inf, self._warm[branch].copy()
         th = np.maximum(th_s, 0.0) / norms * self.scale
         self._warm[branch] = th
-        return self._objective((X @ th - self.y) / self.scale), th
+        obj = self._objective((X @ th - self.y) / self.scale)
+        self._done[(vs, delta, branch)] = (obj, th.copy())
+        return obj, th
 
-    def _irls(self, Xs: FloatArray, ys: FloatArray, norms: FloatArray,
-              branch: str) -> FloatArray:
+    def warm_start(self, vs: float, delta: float) -> None:
+        """Start the next profile evaluations from the solution at ``vs`` (evaluated)."""
+        done = self._done.get((vs, delta, self.stribeck))
+        if done is not None:
+            self._warm[self.stribeck] = done[1].copy()
+
+    def _irls(self, Xs: FloatArray, ys: FloatArray, norms: FloatArray, branch: str,
+              above: float | None) -> tuple[FloatArray, bool]:
         warm = self._warm.get(branch)
         if warm is not None:
             th = warm * norms / self.scale
         else:
             th = _weighted_nnls(Xs, ys, None)
         if self.loss == "huber":
-            # threshold in units of `scale`
-            return _huber_nnls(Xs, ys, th, self.huber_m * self.robust_scale)
-        return _smoothed_l1_nnls(Xs, ys, th)
+            # threshold in units of `scale`; the kernel's objective is rs² × ours
+            rs = self.robust_scale
+            return _huber_nnls_until(Xs, ys, th, self.huber_m * rs,
+                                     None if above is None else rs * rs * above)
+        return _smoothed_l1_nnls(Xs, ys, th, above)
 
     # -- cvxpy: final solves --------------------------------------------------------------
     def solve(self, vs: float, delta: float) -> tuple[float, FloatArray]:
@@ -338,29 +365,45 @@ def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray,
     fit): only the :data:`BRACKET_CELLS` grid points on each side of it are evaluated,
     and the whole grid when the best of them is at the end of that bracket (the optimum
     may lie beyond it).
+
+    Only the grid's argmin matters (the refinement brackets it), so each grid evaluation
+    is told the best value so far and stops once its optimum is provably above it (value
+    ``inf``; :meth:`_SideProblem.profile`): the argmin is that of the fully evaluated grid.
+    That prunes most when the best is found early, so a bracket is swept outward from the
+    previous stage's vs. (For the whole grid, neither a start at the least-squares argmin
+    nor every other point first paid: the pruning they add costs as much in iterations.)
     """
     lg = np.log(grid)
     vals = np.full(grid.size, np.inf)
+    seen = np.zeros(grid.size, bool)
     if around is not None and around > 0:
         k0 = int(np.argmin(np.abs(lg - math.log(around))))
         lo_k, hi_k = max(k0 - BRACKET_CELLS, 0), min(k0 + BRACKET_CELLS, grid.size - 1)
-        for j in range(lo_k, hi_k + 1):
-            vals[j] = sp.profile(float(grid[j]), delta)[0]
+        _sweep(sp, delta, grid, vals, seen, lo_k, hi_k, k0)
         k = int(np.argmin(vals))
         if (k == lo_k and lo_k > 0) or (k == hi_k and hi_k < grid.size - 1):
-            around = None
-    if around is None:
-        for j in range(grid.size):
-            if not np.isfinite(vals[j]):
-                vals[j] = sp.profile(float(grid[j]), delta)[0]
+            _sweep(sp, delta, grid, vals, seen, 0, grid.size - 1, k)
+    else:
+        _sweep(sp, delta, grid, vals, seen, 0, grid.size - 1, 0)
     k = int(np.argmin(vals))
     edge = "low" if k == 0 else ("high" if k == grid.size - 1 else "")
+    # the refinement starts from the best grid point's solution (not the last one's)
+    sp.warm_start(float(grid[k]), delta)
     lo = lg[max(k - 1, 0)]
     hi = lg[min(k + 1, grid.size - 1)]
     best_lv, best_val = lg[k], vals[k]
     if hi > lo:
+        done = [float(grid[k])]
+
+        def at(lv: float) -> float:
+            # start from the solution at the nearest vs solved so far
+            vs = float(np.exp(lv))
+            sp.warm_start(min(done, key=lambda d: abs(math.log(d) - lv)), delta)
+            done.append(vs)
+            return sp.profile(vs, delta)[0]
+
         res = minimize_scalar(
-            lambda lv: sp.profile(float(np.exp(lv)), delta)[0],
+            at,
             bounds=(lo, hi),
             method="bounded",
             options={"xatol": 1e-5},
@@ -370,6 +413,18 @@ def _profile_side(sp: _SideProblem, delta: float, grid: FloatArray,
     vs = float(np.exp(best_lv))
     obj, th = sp.profile(vs, delta)
     return _side_fit(sp, th, vs, obj, edge)
+
+
+def _sweep(sp: _SideProblem, delta: float, grid: FloatArray, vals: FloatArray,
+           seen: NDArray[np.bool_], lo_k: int, hi_k: int, start: int) -> None:
+    """Evaluate the unseen grid points ``lo_k..hi_k`` into ``vals``, outward from ``start``
+    (up, then down; each warm-started from its neighbour, both halves from ``start``)."""
+    for part in (range(start, hi_k + 1), range(start - 1, lo_k - 1, -1)):
+        sp.warm_start(float(grid[start]), delta)
+        for j in part:
+            if not seen[j]:
+                vals[j] = sp.profile(float(grid[j]), delta, _best(vals))[0]
+                seen[j] = True
 
 
 def _final_side(sp: _SideProblem, delta: float, sf: _SideFit) -> _SideFit:
@@ -427,3 +482,9 @@ def isolated_slow_cluster(a: FloatArray) -> float:
         if np.sum(a <= speeds[k]) < ISOLATED_FRACTION * a.size:
             cut = float(speeds[k + 1])
     return cut
+
+
+def _best(vals: FloatArray) -> float | None:
+    """The lowest value found so far (None before the first)."""
+    best = float(np.min(vals))
+    return best if math.isfinite(best) else None
