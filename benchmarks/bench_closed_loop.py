@@ -6,9 +6,10 @@ Kalman front end, the rig's instruments (quantization, noise, one-sample delay, 
 scipy, python-control, engine on CasADi's VM; repeated, medians), in CPU time
 (``time.process_time``: the machine is shared):
 
-* engine:  ``ClosedLoop(jit=True).run`` — one ``mapaccum`` of the loop step compiled to C
-  (:mod:`smcdesign.sim.compiled`, on-disk cache; the first call pays the compiler once per
-  install), plant by RK4 substeps from the speed rule with refinement at reversals;
+* engine:  ``ClosedLoop(jit=True).run`` — the run as one C function (the loop step's parts
+  and a C driver loop, :mod:`smcdesign.sim.cdriver`, on-disk cache; the first call pays the
+  compiler once per install), plant by RK4 substeps from the speed rule with refinement at
+  reversals; the C call alone is timed too (the rest is the Python around it);
 * scipy:   a Python loop per sample — quantized noisy measurement, ``controller.step``, delay
   and DAC clip, then ``solve_ivp`` (RK45, restarted every sample: the input is
   discontinuous there) over the sample with ``plant.dynamics``;
@@ -179,12 +180,22 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 
     t_first, res = _cpu(lambda: loop.run(args.duration, ref))  # build (+ compile once)
     vm.run(args.duration, ref)
-    compiled = "External" in str(loop.compiled_step(loop.last_substeps))
-    eng, vms, sps, cts = [], [], [], []
+    n_sub = loop.last_substeps or loop.substeps
+    kern = loop.kernel(n_sub)
+    compiled = kern is not None
+    X0 = np.concatenate([loop.plant.initial_state(), ctrl.initial_state(0.0)
+                         if ctrl.nc else np.zeros(1), [0.0]])
+    W = np.vstack([np.vstack(ref.evaluate(T * np.arange(n))),
+                   np.random.default_rng(seed).normal(0.0, tb.instruments.noise_std, n)])
+    P = loop.graph_parameters(n_sub)
+    eng, vms, sps, cts, kcs = [], [], [], [], []
     y_ct = None
     for _ in range(args.repeat):  # interleaved: the same load for all of them
         t, res = _cpu(lambda: loop.run(args.duration, ref))
         eng.append(t / args.duration)
+        if kern is not None:  # the C call alone (the run's kernel on the same inputs)
+            t, _ = _cpu(lambda: kern.run(X0, W, P))
+            kcs.append(t / args.duration)
         t, sp = _cpu(lambda: scipy_closed_loop(loop, ref, n_sp, seed))
         sps.append(t / args.scipy_duration)
         t, y_ct = _cpu(lambda: control_loop(loop, ref, n_ct, seed))
@@ -192,6 +203,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         t, _ = _cpu(lambda: vm.run(args.duration, ref))
         vms.append(t / args.duration)
     r_eng, r_vm, r_sp, r_ct = (statistics.median(v) for v in (eng, vms, sps, cts))
+    r_k = statistics.median(kcs) if kcs else float("nan")
 
     # accuracy ------------------------------------------------------------------------------
     plant = loop.plant
@@ -210,6 +222,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "samples": float(n),
         "substeps": float(loop.last_substeps or 0),
         "engine_cpu_per_s": r_eng,
+        "kernel_cpu_per_s": r_k,
         "vm_cpu_per_s": r_vm,
         "scipy_cpu_per_s": r_sp,
         "control_cpu_per_s": r_ct,
@@ -228,6 +241,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"CPU time per simulated second, median of {args.repeat} interleaved repetitions:")
     print(f"  engine (C)           : {r_eng * 1e3:10.2f} ms/s  = {1 / r_eng:7.1f} x real time "
           f"(first call incl. build{'/compile' if compiled else ''} {t_first:.2f} s)")
+    print(f"    of which the C run : {r_k * 1e3:10.2f} ms/s  = {r_k / n * 1e9 * args.duration:.0f} "
+          f"ns per sample; Python around it (reference, noise, checks, result) "
+          f"{(r_eng - r_k) * 1e3:.2f} ms/s")
     print(f"  engine (CasADi VM)   : {r_vm * 1e3:10.2f} ms/s  = {1 / r_vm:7.1f} x real time")
     print(f"  python-control nlsys : {r_ct * 1e3:10.0f} ms/s  ({args.control_duration:g} s "
           f"run)  -> engine {r_ct / r_eng:8.0f} x faster")

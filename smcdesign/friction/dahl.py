@@ -39,6 +39,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -244,6 +245,20 @@ class Dahl(FrictionModel):
     def state_names(self) -> tuple[str, ...]:
         """One state ``("z",)`` [m], F = σ0 z."""
         return ("z",)
+
+    def parameter_vector(self) -> FloatArray:
+        """``[σ0, Fc]`` (α is structural: :meth:`parametric_key`)."""
+        return np.array([self.params.sigma0, self.params.fc], dtype=float)
+
+    def parametric_key(self) -> tuple[Any, ...]:
+        """``("dahl", 1, α)``."""
+        return (self.kind, 1, float(self.params.alpha))
+
+    def parametric_rhs(self, z: Any, v: Any, p: Any) -> tuple[Any, Any]:
+        """:func:`dahl_rhs` with σ0 = ``p[0]``, Fc = ``p[1]``."""
+        zz = z[0] if isinstance(z, (ca.SX, ca.MX)) and z.numel() == 1 else z
+        return dahl_rhs(zz, v, SimpleNamespace(sigma0=p[0], fc=p[1],  # type: ignore[arg-type]
+                                               alpha=float(self.params.alpha)))
 
     def rhs(self, z: Any, v: Any) -> tuple[Any, Any]:
         """(dz/dt [m/s], F [N]) as CasADi expressions (or floats); see :func:`dahl_rhs`."""

@@ -208,6 +208,40 @@ class ModulatedFriction(FrictionModel):
             dz = ca.vertcat(dz, 1.0 + 0.0 * v)
         return dz, m * fr
 
+    # ---- parametric form (one graph for every draw of a structure) ----------------------
+    def parameter_vector(self) -> FloatArray | None:
+        """The base model's :meth:`~FrictionModel.parameter_vector`, then a_p [-],
+        2π/P_p [1/drive unit], a_d [-], 2π/P_d [1/s]; ``None`` when the base has none."""
+        b = self.base.parameter_vector()
+        if b is None:
+            return None
+        m = self.modulation
+        return np.concatenate([np.asarray(b, dtype=float),
+                               [m.position_amplitude, 2.0 * math.pi / m.position_period,
+                                m.drift_amplitude, 2.0 * math.pi / m.drift_period]])
+
+    def parametric_key(self) -> tuple[Any, ...]:
+        """``("modulated", base key, uses_position, has_clock)``: which terms exist is
+        structure, their amplitudes and periods are inputs."""
+        return (self.kind, self.base.parametric_key(), self.uses_position, self.has_clock)
+
+    def parametric_rhs(self, z: Any, v: Any, p: Any, position: Any = 0.0) -> tuple[Any, Any]:
+        """:meth:`rhs` with the parameters as the vector ``p`` of :meth:`parameter_vector`
+        (``position``: the drive position [drive units], as :meth:`rhs`)."""
+        nb = self.base.nz
+        base_p = self.base.parameter_vector()
+        if base_p is None:
+            raise NotImplementedError(f"{type(self.base).__name__} has no parametric form")
+        k = int(np.asarray(base_p).size)
+        dz, fr = self.base.parametric_rhs(z[:nb] if self.has_clock else z, v, p[:k])
+        m: Any = 1.0
+        if self.uses_position:
+            m = m + p[k] * ca.cos(p[k + 1] * position)
+        if self.has_clock:
+            m = m + p[k + 2] * ca.sin(p[k + 3] * z[nb])
+            dz = ca.vertcat(dz, 1.0 + 0.0 * v)
+        return dz, m * fr
+
     # ---- design quantities (module docstring) ------------------------------------------
     def sides(self) -> tuple[StribeckSide, StribeckSide]:
         """The base model's (mean) static terms."""

@@ -163,17 +163,28 @@ class Draw:
         A factor of exactly 1 (and no friction factors, no payload) leaves ``base`` itself,
         so the neutral draw is the rig's plant, not a rebuilt copy.
         """
-        p = base
+        if not (self.friction_scale or self.inertia_factor != 1.0 or self.payload_kg):
+            return base
+        if base.rebuild is None:
+            raise ModelError(f"plant {base.name!r} cannot be rebuilt (no rebuild function)")
+        fr = base.friction
         if self.friction_scale:
-            if base.friction is None:
+            if fr is None:
                 raise ModelError(f"plant {base.name!r} has no friction to scale "
                                  f"({', '.join(self.friction_scale)})")
-            p = p.with_friction(self.friction(base.friction))
+            fr = self.friction(fr)
+        # the mechanics as with_rigid_inertia then with_payload would change them, and the
+        # plant built once from them (not once per change)
+        mech = base.mech
         if self.inertia_factor != 1.0:
-            p = p.with_rigid_inertia(self.inertia_factor * base.rigid_inertia)
+            if base.set_inertia is None:
+                raise ModelError(f"plant {base.name!r} cannot change its inertia")
+            mech = base.set_inertia(mech, self.inertia_factor * base.rigid_inertia)
         if self.payload_kg:
-            p = p.with_payload(self.payload_kg)
-        return p
+            if base.payload is None:
+                raise ModelError(f"plant {base.name!r} does not say where a payload goes")
+            mech = base.payload(mech, self.payload_kg)
+        return base.rebuild(mech, fr)
 
 
 def run_metrics(result: Any, *, t_start: float | None = None) -> dict[str, float]:

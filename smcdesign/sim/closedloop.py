@@ -15,7 +15,7 @@ Speed. Three things make the loop fast without giving up accuracy:
 
 * **the speed rule**: the plant's RK4 substeps are sized for the speeds the run reaches,
   not for the actuator limit — the accuracy rule of the oscillatory modes and the bristle
-  rule at :data:`REFERENCE_SPEED_MARGIN` times the reference's speed (9 substeps for the
+  rule at :data:`REFERENCE_SPEED_MARGIN` times the reference's speed (6 substeps for the
   paper's loop instead of the 35–47 of the actuator limit). After the run a guard compares
   the drive speed reached with the speed that count supports
   (:func:`~smcdesign.sim.integrators.supported_speed`) and re-runs a run that went faster
@@ -24,9 +24,11 @@ Speed. Three things make the loop fast without giving up accuracy:
   (:func:`~smcdesign.sim.parametric.loop_plant`), and graphs are cached per process by what
   determines them (plant structure, controller, instruments, T, substeps, levels): loops
   that differ by inertia, payload or friction values share one graph;
-* **C**: the sample step is compiled to a shared object with an on-disk cache
-  (:mod:`smcdesign.sim.compiled`; ``jit``), and the run is evaluated through zero-copy
-  buffers.
+* **C**: the run is one C function (:mod:`smcdesign.sim.cdriver`: the step's generated
+  parts and a plain C loop over the samples that writes into the result arrays), built
+  once per graph and install (on-disk cache, ``jit``); CasADi's virtual machine runs the
+  same graph when no compiler is present. A reversal sample's split substeps compute
+  their second half only when a crossing is predicted.
 
 Measured (``benchmarks/bench_closed_loop.py``, which prints the numbers of the machine it
 runs on) and checked (``tests/sim/test_closedloop_accuracy.py``: the engine's trajectory
@@ -73,20 +75,22 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.validate import fmt, integer_choice, real
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
+from smcdesign.sim.cdriver import LoopKernel, load_kernel
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
     _cached_step,
+    _split_fold,
     _steady_speeds,
     _substeps_rule,
     check_run_cost,
+    max_refine_levels,
     refine_index_expr,
     refine_levels,
-    refine_switch,
     runaway_speed,
     supported_speed,
 )
-from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant
+from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant, oscillatory_rate
 from smcdesign.sim.references import check_sampling
 from smcdesign.sim.results import (
     DEFAULT_POSITION_BOUND,
@@ -177,6 +181,7 @@ class _LRU:
     def __init__(self, size: int):
         self.size = size
         self.data: OrderedDict[Any, Any] = OrderedDict()
+        self.puts = 0  # entries ever stored (builds), for tests and benchmarks
 
     def get(self, key: Any) -> Any:
         hit = self.data.get(key)
@@ -185,6 +190,7 @@ class _LRU:
         return hit
 
     def put(self, key: Any, value: Any) -> Any:
+        self.puts += 1
         self.data[key] = value
         self.data.move_to_end(key)
         while len(self.data) > self.size:
@@ -196,15 +202,34 @@ class _LRU:
 #: compiled versions: equal loops built twice in one process share one graph.
 _GRAPHS = _LRU(64)
 _COMPILED = _LRU(64)
+#: The parts of each graph (:meth:`ClosedLoop._parts`) and their loaded C run kernels.
+_PARTS = _LRU(64)
+_KERNELS = _LRU(64)
+
+
+#: Controller keys by the id of the controller's step function (kept alive beside its key,
+#: so the id is not reused): a Monte Carlo builds one ClosedLoop per draw with one
+#: controller, whose step is serialized once.
+_CTRL_KEYS: dict[int, tuple[ca.Function, str]] = {}
 
 
 def _controller_key(ctrl: DiscreteController) -> str:
-    return hashlib.sha256(ctrl.step_function().serialize().encode()).hexdigest()[:24]
+    fn = ctrl.step_function()
+    hit = _CTRL_KEYS.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    key = hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
+    if len(_CTRL_KEYS) > 256:
+        _CTRL_KEYS.clear()
+    _CTRL_KEYS[id(fn)] = (fn, key)
+    return key
 
 
 def graph_stats() -> dict[str, int]:
-    """Numbers of loop graphs built and compiled versions held in this process."""
-    return {"graphs": len(_GRAPHS.data), "compiled": len(_COMPILED.data)}
+    """Numbers of loop graphs and compiled versions held in this process (``graphs``,
+    ``compiled``) and ever built/loaded (``built``, ``loaded``)."""
+    return {"graphs": len(_GRAPHS.data), "compiled": len(_COMPILED.data),
+            "built": _GRAPHS.puts, "loaded": _COMPILED.puts}
 
 
 class ClosedLoop:
@@ -300,7 +325,8 @@ class ClosedLoop:
             raise ValueError(f"jit must be True, False or None, got {jit!r}")
         self.jit = jit
         self._fixed = substeps is not None
-        self._rho = plant.oscillatory_rate()
+        self.loop_plant: LoopPlant = loop_plant(plant) if parametric else baked_plant(plant)
+        self._rho = oscillatory_rate(plant, self.loop_plant)
         w_pos, w_neg = _steady_speeds(plant, plant.actuator_gain * plant.u_max)
         self.substeps_worst = _substeps_rule(plant, self.T, self._rho, w_pos, w_neg)
         self.substeps = int(substeps) if substeps else _substeps_rule(plant, self.T,
@@ -315,9 +341,10 @@ class ClosedLoop:
         self.reference_bound = positive_bound("reference_bound", reference_bound, "m")
         self.relay_time = positive_bound("relay_time", relay_time, "s")
         self.refine = refine and plant.friction is not None
-        self.loop_plant: LoopPlant = loop_plant(plant) if parametric else baked_plant(plant)
         self.levels = self.levels_for(self.substeps)
         self._speeds: dict[int, float] = {}
+        self._ctrl_key: str | None = None
+        self._runaway: dict[tuple[float, float], tuple[float, str]] = {}
 
     def _supported(self, n: int) -> float:
         """:func:`~smcdesign.sim.integrators.supported_speed` of ``n`` (memoised)."""
@@ -333,20 +360,38 @@ class ClosedLoop:
         p = self.plant
         return refine_levels(p, self.T, n, p.actuator_gain * p.u_max)
 
+    def graph_levels(self, n: int) -> int | None:
+        """Levels the graph of ``n`` base substeps holds (``None``: no refinement): the
+        structural maximum :func:`~smcdesign.sim.integrators.max_refine_levels`; the run's
+        own cap (:meth:`levels_for`, which depends on the plant's numbers) is an input, so
+        draws of one structure share the graph and each selects exactly its own levels."""
+        return max_refine_levels(n) if self.refine else None
+
+    def graph_parameters(self, n: int) -> FloatArray:
+        """The ``P`` input of the graph of ``n`` base substeps: the plant's parameters, then
+        the run's refinement cap (:meth:`levels_for`) when refining."""
+        lv = self.levels_for(n)
+        p = self.loop_plant.p
+        return p if lv is None else np.concatenate([p, [float(lv)]])
+
     def _graph_key(self, n: int) -> tuple[Any, ...]:
         ins = self.instruments
-        return (self.loop_plant.key, _controller_key(self.controller), self.controller.nc,
-                ins.quantization, ins.delay, ins.u_max, self.T, n, self.levels_for(n))
+        if self._ctrl_key is None:  # serializing the controller's step costs ~0.2 ms
+            self._ctrl_key = _controller_key(self.controller)
+        lp = self.loop_plant
+        baked = () if lp.parametric else (lp.gain, lp.vs)  # numbers in the graph, not in P
+        return (lp.key, baked, self._ctrl_key, self.controller.nc,
+                ins.quantization, ins.delay, ins.u_max, self.T, n, self.graph_levels(n))
 
     def step_function(self, substeps: int | None = None) -> ca.Function:
         """The loop's sample step ``(X, w, P) -> (X_next, out)`` for ``substeps`` (default
-        :attr:`substeps`), P the plant's parameters, from the per-process cache of graphs
-        (built once per structure)."""
+        :attr:`substeps`), P = :meth:`graph_parameters`, from the per-process cache of
+        graphs (built once per structure)."""
         n = self.substeps if substeps is None else int(substeps)
         key = self._graph_key(n)
         fn = _GRAPHS.get(key)
         if fn is None:
-            fn = _GRAPHS.put(key, self._build_step(n, self.levels_for(n)))
+            fn = _GRAPHS.put(key, self._build_step(n, self.graph_levels(n)))
         return fn
 
     def compiled_step(self, substeps: int | None = None, *, work: float = math.inf
@@ -367,13 +412,19 @@ class ClosedLoop:
             _COMPILED.put(key, out)
         return out
 
-    def _build_step(self, n: int, levels: int | None) -> ca.Function:
+    def _parts(self, n: int, levels: int | None
+               ) -> tuple[ca.Function, ca.Function, list[ca.Function]]:
+        """The loop step's parts (:mod:`smcdesign.sim.cdriver`): ``pre(X, w, P) -> (x, up,
+        tail, out, level)`` (SX), the coarse ZOH step of ``n`` substeps (SX) and the refined
+        steps of levels 0..``levels`` (none without refinement: level is then -1)."""
         lp, ctrl, ins = self.loop_plant, self.controller, self.instruments
-        nx, nc, npar = lp.nx, max(ctrl.nc, 1), lp.p.size
+        nx, nc, n_plant = lp.nx, max(ctrl.nc, 1), lp.p.size
+        npar = n_plant + (levels is not None)  # [plant parameters; refinement cap]
         X = ca.SX.sym("X", nx + nc + 1)
         x, xc, v_pend = X[:nx], X[nx : nx + nc], X[nx + nc]
         w = ca.SX.sym("w", 4)  # r, r_dot, r_ddot [m...], noise [m]
-        P = ca.SX.sym("P", npar)
+        Pa = ca.SX.sym("P", npar)
+        P = Pa[:n_plant]
         hx = lp.h(x, P)  # measured position, drive velocity, friction at the sample start
         y_raw = hx[0] + w[3]
         q = ins.quantization
@@ -383,23 +434,60 @@ class ClosedLoop:
         v_app = v_pend if ins.delay == 1 else v_sat
         out = ca.vertcat(y, v_sat, v_app, log, v_cmd, hx)
         up = ca.vertcat(lp.gain_expr(P, 0) * v_app, P)
-        names = (["X", "w", "P"], ["X_next", "out"])
-        if levels is None:
-            plant_step = _cached_step(lp.f, nx, self.T, n, None)
-            Xn = ca.vertcat(plant_step(x, up), xc_n, v_sat)
-            return ca.Function("loop_step", [X, w, P], [Xn, out], *names)
-        # controller, instruments and the refinement level in one SX function, the plant's
-        # refined ZOH step (an MX switch that evaluates only the selected branch) after it
         iw = lp.drive_velocity
-        level = refine_index_expr(lp.f(x, up)[iw], x[iw], self.T, n, levels,
-                                  *lp.vs_expr(up, 1))
-        pre = ca.Function("loop_pre", [X, w, P], [x, up, ca.vertcat(xc_n, v_sat), out, level])
-        Xm = ca.MX.sym("X", X.numel())
-        wm = ca.MX.sym("w", 4)
-        Pm = ca.MX.sym("P", npar)
+        if levels is None:
+            level: Any = ca.SX(-1.0)
+        else:
+            level = refine_index_expr(lp.f(x, up)[iw], x[iw], self.T, n, Pa[n_plant],
+                                      *lp.vs_expr(up, 1))
+        pre = ca.Function("smc_pre", [X, w, Pa], [x, up, ca.vertcat(xc_n, v_sat), out, level],
+                          ["X", "w", "P"], ["x", "up", "tail", "out", "level"])
+        xs = ca.SX.sym("x", nx)
+        us = ca.SX.sym("up", up.numel())
+        coarse = ca.Function("smc_coarse", [xs, us],
+                             [_cached_step(lp.f, nx, self.T, n, None)(xs, us)])
+        fines: list[ca.Function] = []
+        if levels is not None:
+            xm, um = ca.MX.sym("x", nx), ca.MX.sym("up", up.numel())
+            for lv in range(levels + 1):
+                fold = _split_fold(lp.f, nx, self.T, n * 2**lv, iw)
+                fines.append(ca.Function(f"smc_fine{lv}", [xm, um], [fold(xm, um)]))
+        return pre, coarse, fines
+
+    def _build_step(self, n: int, levels: int | None) -> ca.Function:
+        """The parts of :meth:`_parts` as one step ``(X, w, P) -> (X_next, out)`` (the
+        refinement a ``Function.conditional`` that evaluates only the selected branch)."""
+        pre, coarse, fines = self._parts(n, levels)
+        Xm = ca.MX.sym("X", pre.size1_in(0))
+        wm = ca.MX.sym("w", pre.size1_in(1))
+        Pm = ca.MX.sym("P", pre.size1_in(2))
         xm, upm, tail, outm, lvl = pre(Xm, wm, Pm)
-        x_n = refine_switch(lp.f, nx, iw, self.T, n, levels)(lvl, xm, upm)
-        return ca.Function("loop_step", [Xm, wm, Pm], [ca.vertcat(x_n, tail), outm], *names)
+        if fines:
+            x_n = ca.Function.conditional("refine", fines, coarse)(lvl, xm, upm)
+        else:
+            x_n = coarse(xm, upm)
+        return ca.Function("loop_step", [Xm, wm, Pm], [ca.vertcat(x_n, tail), outm],
+                           ["X", "w", "P"], ["X_next", "out"])
+
+    def kernel(self, substeps: int | None = None, *, work: float = math.inf
+               ) -> LoopKernel | None:
+        """The run kernel (:mod:`smcdesign.sim.cdriver`) for ``substeps`` as the ``jit``
+        option says for a run of ``work`` samples × substeps, or ``None`` (CasADi's VM)."""
+        n = self.substeps if substeps is None else int(substeps)
+        jit = self.jit if self.jit is not None else jit_setting()
+        if jit is False:
+            return None
+        key = self._graph_key(n)
+        hit = _KERNELS.get(key)
+        if hit is not None:
+            return hit
+        parts = _PARTS.get(key)
+        if parts is None:
+            parts = _PARTS.put(key, self._parts(n, self.graph_levels(n)))
+        kern = load_kernel(key, parts, only_if_cached=jit is None and work < JIT_MIN_WORK)
+        if kern is not None:
+            _KERNELS.put(key, kern)
+        return kern
 
     def run_substeps(self, r_dot: ArrayLike) -> int:
         """The base substeps a run starts with, from its reference speed samples ``r_dot``
@@ -496,8 +584,11 @@ class ClosedLoop:
                   W: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The run's trajectory (N+1, nX) and outputs (n_out, N) with ``n_sub`` substeps."""
         n_steps = W.shape[1]
-        step = self.compiled_step(n_sub, work=float(n_steps * n_sub))
-        Xf, out = evaluate(_mapped(step, n_steps), X0, W, self.loop_plant.p)
+        kern = self.kernel(n_sub, work=float(n_steps * n_sub))
+        if kern is not None:
+            return kern.run(X0, W, self.graph_parameters(n_sub))
+        step = self.step_function(n_sub)  # the VM: no compiler, jit off or not cached yet
+        Xf, out = evaluate(_mapped(step, n_steps), X0, W, self.graph_parameters(n_sub))
         Xs = np.vstack([X0[None, :], Xf.T])
         return Xs, out
 
@@ -562,7 +653,11 @@ class ClosedLoop:
         nx, iw = plant.nx, plant.drive_velocity
         names = plant.states + tuple(f"controller {s}" for s in ctrl.state_names)
         torque = plant.actuator_gain * ins.u_max
-        w_max, why = runaway_speed(plant, torque, (t.size - 1) * self.T, w0)
+        rk = ((t.size - 1) * self.T, w0)
+        hit = self._runaway.get(rk)
+        if hit is None:
+            hit = self._runaway[rk] = runaway_speed(plant, torque, rk[0], w0)
+        w_max, why = hit
         check_divergence(t, Xs[:, : nx + ctrl.nc], names, (
             Bound(f"state {plant.states[iw]!r}", Xs[:, iw], w_max, f"{plant.drive_unit}/s",
                   f"{why}, the DAC limit"),

@@ -46,8 +46,9 @@ __all__ = [
     "evaluate",
 ]
 
-#: Flags of the C compiler (``-O2``: ``-O3`` measured no faster on the loop step, and
-#: compiles slower).
+#: Flags of the C compiler (``-O2``: ``-O3`` and ``-O1`` measured within 3 % of it on the
+#: paper's loop step, ``-O3 -march=native`` 15 % slower; never ``-ffast-math``, which would
+#: change the arithmetic the accuracy tests certify).
 COMPILE_FLAGS: tuple[str, ...] = ("-O2", "-shared", "-fPIC")
 
 _FALSE = ("0", "off", "false", "no")
@@ -59,6 +60,8 @@ class CompileWarning(RuntimeWarning):
 
 
 _CASADI = str(ca.CasadiMeta.version())
+#: CasADi's version (part of every cache key: the generated code and runtime ABI).
+CASADI_VERSION = _CASADI
 
 #: Per-process: loaded shared objects by cache key, and whether the fallback was announced.
 _LOADED: dict[str, ca.Function] = {}
@@ -94,6 +97,22 @@ def cache_info() -> dict[str, int]:
 def _compiler() -> str | None:
     cc = os.environ.get("SMCDESIGN_CC", "cc")
     return shutil.which(cc)
+
+
+def compiler() -> str | None:
+    """Path of the C compiler (``$SMCDESIGN_CC``, default ``cc``) or ``None``."""
+    return _compiler()
+
+
+def fallback_warning(why: str) -> None:
+    """Issue the once-per-process :class:`CompileWarning` that C is unavailable."""
+    _fallback(None, why)  # type: ignore[arg-type]
+
+
+def build_shared(cc: str, src: str, so: Path) -> None:
+    """Compile the C source ``src`` into the shared object ``so`` with
+    :data:`COMPILE_FLAGS`, atomically (temporary files in the same folder)."""
+    _build(cc, src, so)
 
 
 def _fallback(fn: ca.Function, why: str) -> ca.Function:

@@ -7,7 +7,8 @@ substepped classic RK4 built symbolically in CasADi, and the whole run is one ca
 
 Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
 
-* accuracy of the oscillatory modes, h·ρ <= 0.3 with ρ the largest eigenvalue modulus at
+* accuracy of the oscillatory modes, h·ρ <= 0.45 (:data:`_OSC_HRHO`: the error study)
+  with ρ the largest eigenvalue modulus at
   rest (presliding pole pair ≈ 670 rad/s for the reduced model, nut mode ≈ 1.2e4 rad/s for
   the two-mass model); at least :data:`MIN_SUBSTEPS` = 6 (with 4, a flexible
   linear-motor stage at 10 kHz drifted 0.13 nm in 0.1 s of sliding against Radau; 6 gives
@@ -16,7 +17,7 @@ Substeps. Two rules set the base count n (:func:`default_substeps`), h = T/n:
   h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to 2.785), ω_max the steady speed at the largest
   torque. :func:`default_substeps` uses the actuator limit (K_u·u_max = 1 N·m: 245 rad/s,
   3.5e5 1/s, n = 35 at 5 kHz for the testbed set); :class:`Simulator` uses by default the
-  largest torque of each run (n = 4 for the reduced, 9 for the two-mass model below ≈ 0.1 N·m)
+  largest torque of each run (n = 4 for the reduced, 6 for the two-mass model below ≈ 0.1 N·m)
   and :class:`~smcdesign.sim.ClosedLoop` the speed its reference asks for, with a guard
   that re-runs a run whose drive went faster than the count supports
   (:func:`supported_speed`).
@@ -94,6 +95,7 @@ __all__ = [
     "refined_step",
     "sample_step",
     "refine_levels",
+    "max_refine_levels",
     "refine_index_expr",
     "refine_switch",
     "supported_speed",
@@ -110,8 +112,15 @@ class SubstepWarning(RuntimeWarning):
 #: RK4's stability limit on the negative real axis, h·λ ≈ 2.785.
 RK4_REAL_STABILITY_LIMIT = 2.785
 
-#: Accuracy target for the oscillatory (linear) modes: h·ρ <= 0.3.
-_OSC_HRHO = 0.3
+#: Accuracy target for the oscillatory (linear) modes: h·ρ <= 0.45. The error study
+#: (``tests/sim/test_closedloop_accuracy.py``; the paper's two-mass loop, ρT = 2.42 at
+#: 5 kHz, slide position against Radau replays, 0.1 s of a 1 µm/2 Hz and a 5 µm/5 Hz sine
+#: and of 1 µm and 2.5 µm steps) measured at most 5.5e-2, 2.7e-2, 6.8e-3, 3.0e-3 and
+#: 1.7e-3 nm with 2, 3, 4, 5 and 6 substeps, and over 1 s with 6: 1.8e-3, 1.9e-4, 1.1e-3
+#: and 8.1e-3 nm. 0.45 gives 6 (h·ρ = 0.40): the count whose error stays below 0.01 nm, a
+#: tenth of the 0.1 nm requirement, over 1 s of every standard case (the former 0.3 gave
+#: 9; :data:`MIN_SUBSTEPS` is 6 anyway).
+_OSC_HRHO = 0.45
 
 #: Stability target for the bristle mode while sliding: h·λ_slide <= 2.0 (margin to 2.785).
 _SLIDE_HLAMBDA = 2.0
@@ -241,7 +250,7 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     The substep h = T/n satisfies two rules, checked by the error study of
     ``tests/test_simulate.py``:
 
-    * accuracy of the oscillatory modes: h·ρ <= 0.3, ρ the largest eigenvalue modulus of the
+    * accuracy of the oscillatory modes: h·ρ <= 0.45, ρ the largest eigenvalue modulus of the
       linearisation at rest with presliding friction (presliding pole pair, flexure and nut
       modes);
     * stability of the bristle mode while sliding: h·σ0·ω_max/g(ω_max) <= 2 (RK4 is stable to
@@ -351,11 +360,12 @@ def _refine_index(model: PlantModel, T: float, substeps: int, levels: int, x: An
                              substeps, levels, fm.velocity_scale(), fm.velocity_scale_max())
 
 
-def refine_index_expr(accel: Any, speed: Any, T: float, substeps: int, levels: int,
+def refine_index_expr(accel: Any, speed: Any, T: float, substeps: int, levels: Any,
                       vs_min: Any, vs_max: Any) -> Any:
     """The refinement level of a sample (-1: plain base step) from the drive acceleration
     and speed at its start and the smallest/largest Stribeck velocity (expressions or
-    numbers): the rule of :func:`refined_step`."""
+    numbers): the rule of :func:`refined_step`; ``levels`` caps it (a number, or an
+    expression: a graph input)."""
     a = ca.fabs(accel)
     w = ca.fabs(speed)
     need = T * a / (_REFINE_C * vs_min * substeps)
@@ -365,12 +375,37 @@ def refine_index_expr(accel: Any, speed: Any, T: float, substeps: int, levels: i
     return ca.if_else(zone, level, -1.0)
 
 
+def _split_substep(f: ca.Function, nx: int, h: float, kink: int) -> ca.Function:
+    """One substep of :func:`rk4_step` with ``kink_index`` (length ``h``), evaluating the
+    second RK4 step only when a crossing is predicted: without one it has zero length, and
+    x + 0·(…) is x, so skipping it gives the same numbers at half the cost (an MX
+    ``Function.conditional``: only the selected branch runs)."""
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", f.size1_in(1))
+    k1 = f(x, u)
+    w0 = x[kink]
+    w_pred = w0 + h * k1[kink]
+    cross = w0 * w_pred < 0
+    theta = ca.if_else(cross, w0 / (w0 - w_pred), 1.0)
+    head = ca.Function("split_head", [x, u], [k1, theta, cross])
+    k1s, ths = ca.SX.sym("k1", nx), ca.SX.sym("theta")
+    plain = ca.Function("split_plain", [x, u, k1s, ths], [_rk4(f, x, u, h, k1s)])
+    xc = _rk4(f, x, u, ths * h, k1s)
+    split = ca.Function("split_cross", [x, u, k1s, ths], [_rk4(f, xc, u, (1.0 - ths) * h)])
+    branch = ca.Function.conditional("split_branch", [plain, split], plain)
+    xm = ca.MX.sym("x", nx)
+    um = ca.MX.sym("u", f.size1_in(1))
+    k1m, thm, crm = head(xm, um)
+    return ca.Function("zoh_substep_split", [xm, um], [branch(crm, xm, um, k1m, thm)],
+                       ["x", "u"], ["xf"])
+
+
 @lru_cache(maxsize=64)
 def _split_fold(f: ca.Function, nx: int, T: float, substeps: int, kink: int) -> ca.Function:
     """The split step of :func:`rk4_step` with ``substeps`` substeps, as a loop (MX ``mapaccum``
     over one SX substep) instead of an unrolled graph: the same arithmetic, built in
     milliseconds however fine the level (the unrolled 1120-substep graph took seconds)."""
-    one = rk4_step(f, nx, T / substeps, 1, kink_index=kink)
+    one = _split_substep(f, nx, T / substeps, kink)
     acc = one.mapaccum("substeps", substeps)
     x = ca.MX.sym("x", nx)
     u = ca.MX.sym("u", f.size1_in(1))
@@ -452,6 +487,14 @@ def refine_levels(model: PlantModel, T: float, substeps: int, u_top: float) -> i
     need = T * a_max / (_REFINE_C * fm.velocity_scale() * substeps)
     cap = int(math.floor(math.log2(max(MAX_REFINED_SUBSTEPS / substeps, 1.0))))
     return max(0, min(10, cap, int(math.ceil(math.log2(max(need, 1.0))))))
+
+
+def max_refine_levels(substeps: int) -> int:
+    """The most levels :func:`refine_levels` gives for ``substeps`` base substeps (its caps:
+    10, and ``substeps · 2^L`` within :data:`MAX_REFINED_SUBSTEPS`): the structural size of a
+    refinement switch whose actual cap is a graph input (one graph for every plant)."""
+    cap = int(math.floor(math.log2(max(MAX_REFINED_SUBSTEPS / substeps, 1.0))))
+    return max(0, min(10, cap))
 
 
 def check_substeps(

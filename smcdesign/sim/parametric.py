@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from smcdesign.plants.base import PlantModel
 
-__all__ = ["LoopPlant", "loop_plant", "baked_plant"]
+__all__ = ["LoopPlant", "loop_plant", "baked_plant", "oscillatory_rate"]
 
 FloatArray = NDArray[np.float64]
 
@@ -125,9 +125,33 @@ def baked_plant(plant: PlantModel) -> LoopPlant:
                      gain=float(plant.actuator_gain), vs=_vs(plant), parametric=False)
 
 
+#: Plant families (name, states, mechanics type) whose mechanical part was shown linear
+#: symbolically: further plants of them read (A, b_u, c) numerically (:func:`_linear_parts`).
+_LINEAR_FAMILIES: set[tuple[Any, ...]] = set()
+
+
+def _family(plant: PlantModel) -> tuple[Any, ...]:
+    return (plant.name, plant.states, plant.n_mech, type(plant.mech).__qualname__)
+
+
 def _linear_parts(plant: PlantModel) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """(A, b_u, c) of the mechanical part if it is linear (no affine term), else None."""
+    """(A, b_u, c) of the mechanical part if it is linear (no affine term), else None.
+
+    The first plant of a family is checked symbolically (Jacobians independent of the
+    state); for the family's further plants the columns are read numerically, A e_j =
+    f(e_j, 0), b_u = f(0, 1), c_j = h(e_j) (exact for a linear map: the other terms are
+    products with 0), and :func:`loop_plant` still checks the rewrite against ``plant.f``
+    at two states."""
     nm = plant.n_mech
+    if _family(plant) in _LINEAR_FAMILIES:
+        eye = np.eye(nm)
+        a = np.column_stack([np.asarray(plant.f_free(eye[j], 0.0), dtype=float).ravel()
+                             for j in range(nm)])
+        b = np.asarray(plant.f_free(np.zeros(nm), 1.0), dtype=float).ravel()
+        zf = np.zeros(plant.nx - nm)
+        c = np.array([float(np.asarray(plant.h(np.concatenate([eye[j], zf]))).ravel()[0])
+                      for j in range(nm)])
+        return a, b, c
     xs = ca.SX.sym("xm", nm)
     us = ca.SX.sym("u")
     fx = plant.f_free(xs, us)
@@ -140,6 +164,7 @@ def _linear_parts(plant: PlantModel) -> tuple[FloatArray, FloatArray, FloatArray
     a, b, c, f0, h0 = (np.array(v, dtype=float) for v in fn(np.zeros(nm), 0.0))
     if np.any(f0 != 0.0) or np.any(h0 != 0.0):
         return None
+    _LINEAR_FAMILIES.add(_family(plant))
     return a, b.ravel(), c.ravel()
 
 
@@ -207,6 +232,26 @@ def loop_plant(plant: PlantModel) -> LoopPlant:
     _STRUCTURES.setdefault(key, hit)
     _VERIFIED.add(key)
     return lp
+
+
+#: Per structure key: the Jacobian ∂f/∂x of the rewritten plant, ``(x, up) -> J``.
+_JACOBIANS: dict[str, ca.Function] = {}
+
+
+def oscillatory_rate(plant: PlantModel, lp: LoopPlant) -> float:
+    """:meth:`PlantModel.oscillatory_rate` (largest eigenvalue modulus at rest [1/s]) from
+    the Jacobian of ``lp`` (built once per structure, numbers as inputs) when it is
+    parametric, else the plant's own (a symbolic Jacobian per plant)."""
+    if not lp.parametric:
+        return plant.oscillatory_rate()
+    jac = _JACOBIANS.get(lp.key)
+    if jac is None:
+        xs = ca.SX.sym("x", lp.nx)
+        ups = ca.SX.sym("up", 1 + lp.p.size)
+        jac = _JACOBIANS.setdefault(lp.key, ca.Function("plant_jac", [xs, ups],
+                                                        [ca.jacobian(lp.f(xs, ups), xs)]))
+    a = np.array(jac(np.zeros(lp.nx), np.concatenate([[0.0], lp.p])), dtype=float)
+    return float(np.max(np.abs(np.linalg.eigvals(a))))
 
 
 def _build(nm: int, nx: int, iw: int, ip: int, pat_a: NDArray[Any], pat_b: NDArray[Any],

@@ -434,3 +434,28 @@ def test_from_dict_errors(data, match):
 def test_bad_model_construction():
     with pytest.raises(TypeError, match="params must be a DahlParams"):
         Dahl({"sigma0": S0, "fc": FC})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("sigma0,fc,alpha", [(1e4, 1.0, 1.0), (3.7e5, 0.4, 2.0)])
+def test_parametric_form_equals_the_formula(sigma0, fc, alpha):
+    """Dahl's parametric form (σ0, Fc as inputs, α structural) against the literal
+    dz/dt = v φ(1 − σ0 z sgn(v)/Fc), F = σ0 z, for α = 1 and 2 (φ(u) = u, u|u|): to 1e-13
+    relative of the terms (the same arithmetic in another order)."""
+    from smcdesign.friction import Dahl, DahlParams
+
+    m = Dahl(DahlParams(sigma0=sigma0, fc=fc, alpha=alpha))
+    other = Dahl(DahlParams(sigma0=2 * sigma0, fc=1.5 * fc, alpha=alpha))
+    assert m.parametric_key() == other.parametric_key()
+    z, v, p = ca.SX.sym("z"), ca.SX.sym("v"), ca.SX.sym("p", 2)
+    fn = ca.Function("d", [z, v, p], list(m.parametric_rhs(z, v, p)))
+    rng = np.random.default_rng(8)
+    for model in (m, other):
+        s0, f_c = model.params.sigma0, model.params.fc
+        for _ in range(20):
+            zz = rng.uniform(-1.0, 1.0) * f_c / s0
+            vv = rng.normal(0.0, 1e-2)
+            u = 1.0 - s0 * zz * np.sign(vv) / f_c
+            want = vv * (u if alpha == 1.0 else u * abs(u))
+            dz, f = (float(o) for o in fn(zz, vv, model.parameter_vector()))
+            assert abs(dz - want) <= 1e-13 * abs(vv) * 4
+            assert abs(f - s0 * zz) <= 1e-15 * f_c

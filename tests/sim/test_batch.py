@@ -204,3 +204,39 @@ def test_compiled_batch_equals_single_runs(lugre_config, controller):
             else:
                 assert res[m][i] == pytest.approx(ref[m], rel=1e-9, abs=1e-12), (i, m)
     assert res["finite"].all()
+
+
+def test_bundled_rig_draws_build_one_graph(config, controller):
+    """The bundled (realistic) rig — position- and time-modulated friction, payload, gain
+    error — drawn from its own uncertainty box: every draw runs the one graph of its
+    structure (the modulation and the refinement cap are inputs), so N draws build one."""
+    from smcdesign.sim.montecarlo import draw_run, uncertainty_box
+    from smcdesign.sim.parametric import loop_plant
+
+    assert loop_plant(config.plant).parametric
+    box = uncertainty_box(config)
+    draws = [draw_run(config, box, 5, i)[0] for i in range(4)]
+    loops = [closedloop.ClosedLoop(d.plant(config.plant), controller,
+                                   Rig(config).instruments) for d in draws]
+    assert len({lp.levels for lp in loops}) > 1  # their own caps differ: an input, not a key
+    closedloop._GRAPHS.data.clear()
+    before = closedloop.graph_stats()["built"]
+    res = run_batch(config, draws, duration=DURATION, controller=controller, jit=False)
+    assert res.n_failed == 0
+    assert closedloop.graph_stats()["built"] - before == 1
+
+
+def test_draw_plant_is_the_chain_of_changes(config):
+    """A draw's plant, built once, is the plant of the chain with_friction →
+    with_rigid_inertia → with_payload: the same parameters and the same dynamics."""
+    base = config.plant
+    d = Draw(inertia_factor=1.1, friction_scale={"fc": 0.9, "sigma0": 1.2}, payload_kg=0.7)
+    chain = (base.with_friction(d.friction(base.friction))
+             .with_rigid_inertia(1.1 * base.rigid_inertia).with_payload(0.7))
+    once = d.plant(base)
+    assert once.to_dict() == chain.to_dict() and once.to_dict() != base.to_dict()
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        x = rng.normal(0.0, 1e-3, base.nx)
+        np.testing.assert_array_equal(np.array(once.f(x, 0.01)), np.array(chain.f(x, 0.01)))
+    assert Draw(seed=4).plant(base) is base

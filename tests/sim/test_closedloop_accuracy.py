@@ -28,7 +28,7 @@ from scipy.integrate import solve_ivp
 
 from smcdesign.rig import testbed as tbmod
 from smcdesign.sim import ClosedLoop, Instruments
-from smcdesign.sim.references import Sine
+from smcdesign.sim.references import Sine, Step
 
 NM = 1e-9
 #: The engine's accuracy requirement [m] (module docstring).
@@ -85,17 +85,27 @@ def _replay_error(tb, two_mass, mech_raw, testbed_raw, reference, n):
     return loop, res, float(np.max(np.abs(res.x[:, 4] - ref[:, 4])))
 
 
-@pytest.mark.parametrize("amplitude, freq", [(1e-6, 2.0), (5e-6, 5.0)])
-def test_replay_of_the_applied_command(tb, two_mass, mech_raw, testbed_raw, amplitude, freq):
-    """The paper's sine (1 µm, 2 Hz) and a faster one (5 µm, 5 Hz), 0.1 s: the engine's own
-    slide trajectory within 0.1 nm of a Radau replay of the torque it applied."""
-    loop, res, err = _replay_error(tb, two_mass, mech_raw, testbed_raw,
-                                   Sine(amplitude, freq), 500)
-    print(f"replay {amplitude:g} m {freq:g} Hz, {loop.last_substeps} substeps: "
-          f"{err / NM:.2e} nm")
-    assert loop.last_substeps < loop.substeps_worst  # the speed rule, not the worst case
+#: The margin the substep rule is sized with (integrators._OSC_HRHO): the standard cases stay
+#: within a tenth of the requirement.
+MARGIN_TOL = 0.1 * TOL
+
+STANDARD_CASES = [Sine(1e-6, 2.0), Sine(5e-6, 5.0), Step(1e-6), Step(2.5e-6)]
+
+
+@pytest.mark.parametrize("reference", STANDARD_CASES, ids=["sine1um2Hz", "sine5um5Hz",
+                                                           "step1um", "step2.5um"])
+def test_replay_of_the_applied_command(tb, two_mass, mech_raw, testbed_raw, reference):
+    """The standard cases of the error study — the paper's sine (1 µm, 2 Hz), a faster one
+    (5 µm, 5 Hz), steps of 1 µm and 2.5 µm — 0.1 s: the engine's own slide trajectory
+    (default substeps, speed rule, refinement) within 0.01 nm of a Radau replay of the
+    torque it applied, the margin the substep rule is sized for (a tenth of 0.1 nm)."""
+    loop, res, err = _replay_error(tb, two_mass, mech_raw, testbed_raw, reference, 500)
+    print(f"replay {reference!r}, {loop.last_substeps} substeps: {err / NM:.2e} nm")
+    if isinstance(reference, Sine):
+        assert loop.last_substeps < loop.substeps_worst  # the speed rule, not the worst case
+    amplitude = reference.amplitude
     assert np.max(np.abs(res.x[:, 4])) > 0.3 * amplitude  # the slide moved
-    assert err < TOL
+    assert err < MARGIN_TOL
 
 
 @pytest.mark.slow
@@ -104,7 +114,7 @@ def test_replay_one_second(tb, two_mass, mech_raw, testbed_raw):
     switching's)."""
     loop, _, err = _replay_error(tb, two_mass, mech_raw, testbed_raw, Sine(1e-6, 2.0), 5000)
     print(f"replay 1 s, {loop.last_substeps} substeps: {err / NM:.2e} nm")
-    assert err < TOL
+    assert err < MARGIN_TOL
 
 
 def scipy_loop(loop: ClosedLoop, rhs, reference, n: int) -> np.ndarray:

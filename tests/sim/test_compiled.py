@@ -108,9 +108,11 @@ def test_compiled_loop_equals_the_vm_loop(cache, two_mass):
     which could flip a quantization count only by landing within 1e-12 of a rounding
     boundary)."""
     from smcdesign.rig import Testbed
-    from smcdesign.sim import closedloop
+    from smcdesign.sim import cdriver, closedloop
 
     closedloop._COMPILED.data.clear()  # compile into this test's cache folder
+    closedloop._KERNELS.data.clear()
+    cdriver._reset_for_tests()
     tb = Testbed.load()
     ctrl = tb.smc()
     ref = Sine(1e-6, 2.0)
@@ -120,4 +122,4 @@ def test_compiled_loop_equals_the_vm_loop(cache, two_mass):
     np.testing.assert_array_less(np.max(np.abs(fast.x - slow.x), axis=0),
                                  1e-12 * scale + 1e-300)
     np.testing.assert_array_equal(fast.signals["y"], slow.signals["y"])
-    assert list(cache.rglob("loop_step_*.so"))
+    assert list(cache.rglob("smc_kernel_*.so"))  # the run kernel (sim/cdriver.py)

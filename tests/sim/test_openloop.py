@@ -169,12 +169,14 @@ def test_default_substeps_rules(reduced, two_mass, mech_raw, testbed_raw):
     for model in (reduced, two_mass):
         n = default_substeps(model, T)
         assert (T / n) * rate <= 2.0 < (T / (n - 1)) * rate  # RK4 stability with margin
-    # without the sliding term: accuracy of the modes, h ρ <= 0.3, at least MIN_SUBSTEPS = 6
+    # without the sliding term: accuracy of the modes, h ρ <= 0.45 (the error study of
+    # integrators._OSC_HRHO), at least MIN_SUBSTEPS = 6
     j = mech_raw["j_rot"] + (mech_raw["m1"] + mech_raw["m2"]) * mech_raw["lead"] ** 2
-    assert T * math.sqrt(p["sigma0"] / j) / 0.3 < 6
+    assert T * math.sqrt(p["sigma0"] / j) / 0.45 < 6
     assert default_substeps(reduced, T, max_speed=0.0) == 6
-    # two-mass: the nut mode, |λ| ≈ 2π·1.93 kHz, needs ceil(T |λ| / 0.3) = 9
-    assert default_substeps(two_mass, T, max_speed=0.0) == math.ceil(T * 2 * np.pi * 1929.5 / 0.3)
+    # two-mass: the nut mode, |λ| ≈ 2π·1.93 kHz, needs ceil(T |λ| / 0.45) = 6
+    need = math.ceil(T * 2 * np.pi * 1929.5 / 0.45)
+    assert need == 6 and default_substeps(two_mass, T, max_speed=0.0) == need
     # an explicit speed bound
     w = 100.0
     n = default_substeps(reduced, T, max_speed=w)

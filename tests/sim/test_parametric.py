@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from smcdesign.friction import DahlParams, LuGreParams
+from smcdesign.friction import DahlParams, GMSParams, LuGreParams
 from smcdesign.plants import BallScrewParams, reduced_order_model, two_mass_model
 from smcdesign.sim.parametric import baked_plant, loop_plant
 
@@ -81,10 +81,15 @@ def test_structures_differ_and_fallbacks_are_baked():
     two = loop_plant(_plant(m, p))
     red = loop_plant(reduced_order_model(BallScrewParams(**m), LuGreParams(**p)))
     assert red.parametric and red.key != two.key
-    # a friction model without a parametric form: its own numbers, still the plant's f
+    # Dahl has a parametric form (σ0, Fc inputs): its rewrite passed the check against f
     dahl = two_mass_model(BallScrewParams(**m), DahlParams(sigma0=30.0, fc=0.03, alpha=1.0))
-    lp = loop_plant(dahl)
+    assert loop_plant(dahl).parametric
+    # a friction model without a parametric form (GMS): its own numbers, still the plant's f
+    gms = two_mass_model(BallScrewParams(**m), GMSParams(k=[30.0, 10.0], alpha=[0.6, 0.4],
+                                                         sigma1=0.0, sigma2=0.004, fc=0.03,
+                                                         fs=0.04, vs=0.02))
+    lp = loop_plant(gms)
     assert not lp.parametric and lp.p.size == 0
-    x = np.array([1e-4, 0.3, 1e-7, 1e-5, 1e-7, 1e-5, 1e-4])
-    np.testing.assert_array_equal(np.asarray(lp.f(x, [0.01])), np.asarray(dahl.f(x, 0.01)))
-    assert baked_plant(dahl).key == lp.key  # keyed by content: built once
+    x = np.array([1e-4, 0.3, 1e-7, 1e-5, 1e-7, 1e-5, 1e-4, -2e-4])
+    np.testing.assert_array_equal(np.asarray(lp.f(x, [0.01])), np.asarray(gms.f(x, 0.01)))
+    assert baked_plant(gms).key == lp.key  # keyed by content: built once

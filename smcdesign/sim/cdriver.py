@@ -1,0 +1,237 @@
+"""A closed-loop run as one C function: the loop's CasADi pieces plus a plain C driver loop.
+
+``mapaccum`` over the loop step runs the step through CasADi's generic machinery: every
+sample copies the state in and out of work vectors, the refinement switch is an MX
+``Function.conditional`` with its own copies, and the accumulated outputs are copied
+again. :class:`LoopKernel` instead generates the C of the step's parts,
+
+* ``pre(X, w, P) -> (x, up, tail, out, level)``: instruments, controller, DAC, the plant's
+  input and the refinement level of the sample (one SX function);
+* ``coarse(x, up) -> x_next``: the plain ZOH step of the base substeps (SX);
+* ``fine_l(x, up) -> x_next``, l = 0..L: the refined steps (the folds of
+  :func:`~smcdesign.sim.integrators.refine_switch`),
+
+and a driver, appended to the same C file, that loops over the samples writing each state
+and output row straight into the caller's arrays::
+
+    for k in 0..N-1:  pre(X[k], W[k], P);  X[k+1][:nx] = level < 0 ? coarse : fine[level];
+                      X[k+1][nx:] = tail
+
+The arithmetic is CasADi's own generated code for each part, called in the order the MX
+graph calls them, so the run equals the graph's (tests/sim/test_cdriver.py checks it
+against CasADi's virtual machine). The shared object is built and cached as
+:mod:`smcdesign.sim.compiled` does (same folder, flags, atomic writes) and loaded with
+``ctypes``; without a C compiler the engines keep the ``mapaccum`` on the VM.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import subprocess
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from smcdesign.sim import compiled
+
+__all__ = ["LoopKernel", "kernel_source", "load_kernel"]
+
+FloatArray = NDArray[np.float64]
+
+_DRIVER = r"""
+/* ---- smcdesign driver: one closed-loop run (module smcdesign.sim.cdriver) ---- */
+#include <stdlib.h>
+typedef int (*smc_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+static smc_fn smc_fine[] = {FINE_LIST};
+CASADI_SYMBOL_EXPORT int smc_run(int n, const casadi_real* X0, const casadi_real* W,
+                                 const casadi_real* P, casadi_real* Xs, casadi_real* out) {
+  const casadi_real* arg[SZ_ARG];
+  casadi_real* res[SZ_RES];
+  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * (SZ_IW + 1));
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * (SZ_W + 1));
+  casadi_real x[NX], up[NUP], level;
+  int k, i, ret = 0;
+  if (!iw || !w) { free(iw); free(w); return -1; }
+  for (i = 0; i < NXX; ++i) Xs[i] = X0[i];
+  for (k = 0; k < n && ret == 0; ++k) {
+    casadi_real* Xk = Xs + (long long) k * NXX;
+    casadi_real* Xn = Xk + NXX;
+    casadi_int lv;
+    arg[0] = Xk; arg[1] = W + (long long) k * NW; arg[2] = P;
+    res[0] = x; res[1] = up; res[2] = Xn + NX; res[3] = out + (long long) k * NOUT;
+    res[4] = &level;
+    ret = PRE(arg, res, iw, w, 0);
+    if (ret) break;
+    arg[0] = x; arg[1] = up; res[0] = Xn;
+    lv = (casadi_int) level;
+    if (lv < 0 || lv >= NFINE) ret = COARSE(arg, res, iw, w, 0);
+    else ret = smc_fine[lv](arg, res, iw, w, 0);
+  }
+  free(iw); free(w);
+  return ret;
+}
+"""
+
+
+def kernel_source(pre: ca.Function, coarse: ca.Function,
+                  fines: Sequence[ca.Function]) -> str:
+    """The C of the parts and the driver (module docstring); the parts' names must be
+    distinct C identifiers."""
+    cg = ca.CodeGenerator("smc_kernel.c", {"with_header": False})
+    fns = [pre, coarse, *fines]
+    for f in fns:
+        cg.add(f)
+    nx = coarse.size1_in(0)
+    sizes = {
+        "SZ_ARG": max(f.sz_arg() for f in fns), "SZ_RES": max(f.sz_res() for f in fns),
+        "SZ_IW": max(f.sz_iw() for f in fns), "SZ_W": max(f.sz_w() for f in fns),
+        "NX": nx, "NUP": coarse.size1_in(1), "NXX": pre.size1_in(0), "NW": pre.size1_in(1),
+        "NOUT": pre.size1_out(3), "NFINE": max(len(fines), 1),
+    }
+    drv = _DRIVER.replace("FINE_LIST", ", ".join(f.name() for f in fines) or "0")
+    drv = drv.replace("PRE", pre.name()).replace("COARSE", coarse.name())
+    for k in sorted(sizes, key=len, reverse=True):  # NXX before NX
+        drv = drv.replace(k, str(int(sizes[k])))
+    return str(cg.dump()) + drv
+
+
+@dataclass(frozen=True, eq=False)
+class LoopKernel:
+    """A loaded run kernel: :meth:`run` does one closed-loop run (module docstring).
+
+    Attributes
+    ----------
+    path : Path
+        The shared object.
+    n_state, n_w, n_par, n_out : int
+        Sizes of the loop state X, the per-sample input w, the parameters P and the
+        per-sample output.
+    """
+
+    path: Path
+    n_state: int
+    n_w: int
+    n_par: int
+    n_out: int
+    _fn: object
+
+    def run(self, X0: FloatArray, W: FloatArray, P: FloatArray
+            ) -> tuple[FloatArray, FloatArray]:
+        """States (N+1, n_state) from ``X0`` and outputs (n_out, N) for the inputs ``W``
+        (4, N) and parameters ``P``; raises ``RuntimeError`` if a part reports an error."""
+        n = W.shape[1]
+        x0 = np.ascontiguousarray(X0, dtype=np.float64).ravel()
+        wt = np.ascontiguousarray(W.T, dtype=np.float64)
+        p = np.ascontiguousarray(P, dtype=np.float64).ravel()
+        if x0.size != self.n_state or wt.shape[1] != self.n_w or p.size != self.n_par:
+            raise ValueError(f"kernel inputs of sizes {x0.size}, {wt.shape[1]}, {p.size}; "
+                             f"expected {self.n_state}, {self.n_w}, {self.n_par}")
+        xs = np.empty((n + 1, self.n_state))
+        out = np.empty((n, self.n_out))
+        dp = ctypes.POINTER(ctypes.c_double)
+        ret = self._fn(n, x0.ctypes.data_as(dp), wt.ctypes.data_as(dp),  # type: ignore
+                       p.ctypes.data_as(dp), xs.ctypes.data_as(dp), out.ctypes.data_as(dp))
+        if ret != 0:
+            raise RuntimeError(f"the compiled loop kernel {self.path.name} failed ({ret})")
+        return xs, out.T
+
+
+#: Per process: loaded kernels by cache key, and cache keys by the caller's key. The cache
+#: key hashes the caller's key (which determines the parts: plant structure, controller
+#: content, instruments, T, substeps, levels) and the package's code, so neither the code
+#: generator (~40 ms per loop graph) nor a serialization runs unless a kernel is compiled.
+_KERNELS: dict[str, LoopKernel] = {}
+_HASHES: dict[object, str] = {}
+
+
+@lru_cache(maxsize=1)
+def _code_fingerprint() -> str:
+    """SHA-256 of the package's Python sources: the code that turns a graph key into parts
+    (plants, friction models, controllers, the engine) is part of every cache key, so an
+    edited or upgraded install never loads a kernel built by other code."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _hash(src: str) -> str:
+    """Cache key of a kernel determined by ``src``, the flags and CasADi's version."""
+    tag = (f"{' '.join(compiled.COMPILE_FLAGS)}|casadi {compiled.CASADI_VERSION}|kernel|"
+           f"{_DRIVER}\n")
+    return hashlib.sha256((tag + src).encode("utf-8")).hexdigest()[:24]
+
+
+def load_kernel(key: object, parts: tuple[ca.Function, ca.Function, Sequence[ca.Function]],
+                *, only_if_cached: bool = False) -> LoopKernel | None:
+    """The kernel of ``parts`` = (pre, coarse, fines), built and cached on disk (the
+    folder of :func:`~smcdesign.sim.compiled.cache_dir`), or ``None``: compilation off or
+    unavailable (:class:`~smcdesign.sim.compiled.CompileWarning` once), or not cached yet
+    with ``only_if_cached``. ``key`` (the caller's graph key, a tuple of strings and
+    numbers with a stable ``repr``) must determine ``parts`` given the package's code; the
+    C is generated only to compile."""
+    if compiled.jit_setting() is False:
+        return None
+    digest = _HASHES.get(key)
+    if digest is None:  # what determines the source: the caller's key and the code
+        digest = _HASHES[key] = _hash(f"{key!r}|{_code_fingerprint()}")
+    kern = _KERNELS.get(digest)
+    if kern is not None:
+        return kern
+    so = compiled.cache_dir() / f"smc_kernel_{digest}.so"
+    src = ""
+    if not so.exists():
+        if only_if_cached:
+            return None
+        src = kernel_source(*parts[:2], parts[2])
+        cc = compiled.compiler()
+        if cc is None:
+            compiled.fallback_warning("no C compiler 'cc' on PATH (SMCDESIGN_CC names "
+                                      "another)")
+            return None
+        try:
+            compiled.build_shared(cc, src, so)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            detail = getattr(exc, "stderr", "") or str(exc)
+            compiled.fallback_warning(f"{cc} failed: "
+                                      f"{str(detail).strip().splitlines()[-1:]}")
+            return None
+    try:
+        lib = ctypes.CDLL(str(so))
+    except OSError:  # a corrupt or foreign object: rebuild once
+        so.unlink(missing_ok=True)
+        if only_if_cached:
+            return None
+        src = src or kernel_source(*parts[:2], parts[2])
+        cc = compiled.compiler()
+        try:
+            if cc is None:
+                raise OSError("no C compiler")
+            compiled.build_shared(cc, src, so)
+            lib = ctypes.CDLL(str(so))
+        except (OSError, subprocess.CalledProcessError) as exc:
+            compiled.fallback_warning(f"cannot build/load {so}: {exc}")
+            return None
+    fn = lib.smc_run
+    dp = ctypes.POINTER(ctypes.c_double)
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_int, dp, dp, dp, dp, dp]
+    pre = parts[0]
+    kern = LoopKernel(path=so, n_state=pre.size1_in(0), n_w=pre.size1_in(1),
+                      n_par=pre.size1_in(2), n_out=pre.size1_out(3), _fn=fn)
+    _KERNELS[digest] = kern
+    return kern
+
+
+def _reset_for_tests() -> None:
+    """Forget loaded kernels and memoised hashes."""
+    _KERNELS.clear()
+    _HASHES.clear()

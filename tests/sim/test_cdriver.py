@@ -1,0 +1,127 @@
+"""Tests for smcdesign.sim.cdriver: the closed-loop run as one C function (the loop's CasADi
+parts and a C driver loop) equals the loop step mapped on CasADi's virtual machine; the
+split substep that skips its zero-length half equals the substep that computes it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from smcdesign.rig import testbed as tbmod
+from smcdesign.sim import ClosedLoop, cdriver, closedloop, compiled
+from smcdesign.sim.compiled import evaluate
+from smcdesign.sim.integrators import _split_substep, rk4_step
+from smcdesign.sim.references import Sine, Step
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    """A private cache folder and fresh per-process memos."""
+    monkeypatch.setenv("SMCDESIGN_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("SMCDESIGN_JIT", raising=False)
+    monkeypatch.delenv("SMCDESIGN_CC", raising=False)
+    for memo in (closedloop._KERNELS, closedloop._COMPILED):
+        memo.data.clear()
+    compiled._reset_for_tests()
+    cdriver._reset_for_tests()
+    yield tmp_path
+    for memo in (closedloop._KERNELS, closedloop._COMPILED):
+        memo.data.clear()
+    compiled._reset_for_tests()
+    cdriver._reset_for_tests()
+
+
+@pytest.fixture(scope="module")
+def tb():
+    return tbmod.Testbed.load()
+
+
+def _vm_run(loop: ClosedLoop, n_sub: int, X0, W):
+    """The loop step mapped over the run by CasADi's virtual machine (no C)."""
+    step = loop.step_function(n_sub)
+    Xf, out = evaluate(step.mapaccum("vm", W.shape[1]), X0, W, loop.graph_parameters(n_sub))
+    return np.vstack([X0[None, :], Xf.T]), out
+
+
+@pytest.mark.parametrize("refine", [True, False])
+@pytest.mark.parametrize("reference", [Sine(1e-6, 2.0), Step(2.5e-6)])
+def test_kernel_equals_the_vm(cache, tb, refine, reference):
+    """The bundled rig's true plant (modulated friction, payload, gain error), the paper's
+    controller, noise and quantization, 0.1 s: the kernel's states and outputs equal the VM
+    run of the same graph bit for bit (the same generated code of each part, called in the
+    order the graph calls them; the VM's instructions are the same IEEE operations)."""
+    loop = ClosedLoop(tb.true_plant(), tb.smc(), tb.instruments, jit=True, refine=refine)
+    n_sub = loop.substeps
+    kern = loop.kernel(n_sub)
+    assert kern is not None and kern.path.parent == compiled.cache_dir()
+    n = 500
+    t = loop.T * np.arange(n)
+    W = np.vstack([np.vstack(reference.evaluate(t)),
+                   np.random.default_rng(1).normal(0.0, 5e-10, n)[None, :]])
+    X0 = np.concatenate([loop.plant.initial_state(), loop.controller.initial_state(0.0),
+                         [0.0]])
+    xs, out = kern.run(X0, W, loop.graph_parameters(n_sub))
+    xs_vm, out_vm = _vm_run(loop, n_sub, X0, W)
+    assert np.max(np.abs(xs[:, 4])) > 1e-7  # the slide moved
+    np.testing.assert_array_equal(xs, xs_vm)
+    np.testing.assert_array_equal(out, out_vm)
+
+
+def test_runs_use_the_kernel_and_without_a_compiler_the_vm(cache, tb, monkeypatch):
+    """``ClosedLoop.run`` with ``jit=True`` runs the kernel (one shared object in the cache,
+    its source generated once per graph in a process); without a compiler it warns once and
+    gives the VM's numbers."""
+    calls = []
+    real = cdriver.kernel_source
+    monkeypatch.setattr(cdriver, "kernel_source", lambda *a: calls.append(1) or real(*a))
+    loop = ClosedLoop(tb.true_plant(), tb.smc(), tb.instruments, jit=True)
+    ref = Sine(1e-6, 2.0)
+    a = loop.run(n_steps=200, reference=ref)
+    closedloop._KERNELS.data.clear()
+    cdriver._KERNELS.clear()  # a "new process" that still knows the source's hash
+    b = loop.run(n_steps=200, reference=ref)
+    assert len(calls) == 1 and len(list(cache.rglob("smc_kernel_*.so"))) == 1
+    np.testing.assert_array_equal(a.x, b.x)
+    # a short run (jit=None) of a graph not compiled yet: the VM, and no C generated for it
+    short = ClosedLoop(tb.true_plant(), tb.smc(), dataclasses.replace(tb.instruments,
+                                                                      quantization=0.0))
+    assert short.kernel(work=1.0) is None
+    short.run(n_steps=50, reference=ref)
+    assert len(calls) == 1
+    closedloop._KERNELS.data.clear()
+    cdriver._reset_for_tests()
+    monkeypatch.setenv("SMCDESIGN_CC", "/nonexistent/cc")
+    monkeypatch.setenv("SMCDESIGN_CACHE_DIR", str(cache / "empty"))
+    other = dataclasses.replace(tb.instruments, delay=0)  # another graph: not cached
+    with pytest.warns(compiled.CompileWarning, match="virtual machine"):
+        c = ClosedLoop(tb.true_plant(), tb.smc(), other, jit=True).run(n_steps=200,
+                                                                        reference=ref)
+    d = ClosedLoop(tb.true_plant(), tb.smc(), other, jit=False).run(n_steps=200,
+                                                                     reference=ref)
+    np.testing.assert_array_equal(c.x, d.x)
+
+
+def test_split_substep_skips_only_a_zero_length_step(tb):
+    """The conditional split substep equals the split substep of ``rk4_step`` (which always
+    computes the second, possibly zero-length RK4 step) bit for bit, on states with and
+    without a predicted velocity reversal in the substep."""
+    loop = ClosedLoop(tb.true_plant(), tb.smc(), tb.instruments, jit=False)
+    lp = loop.loop_plant
+    h = loop.T / 9
+    new = _split_substep(lp.f, lp.nx, h, lp.drive_velocity)
+    old = rk4_step(lp.f, lp.nx, h, 1, kink_index=lp.drive_velocity)
+    rng = np.random.default_rng(3)
+    crossings = 0
+    for k in range(200):
+        x = tb.true_plant().initial_state()
+        x[lp.drive_velocity] = rng.normal(0.0, 1e-4) * (k % 4 != 0)
+        x[-2] = rng.uniform(-1e-3, 1e-3)  # bristle deflection: forces of either sign
+        u = np.concatenate([[rng.uniform(-0.05, 0.05)], lp.p])
+        k1 = np.array(lp.f(x, u)).ravel()
+        w0 = x[lp.drive_velocity]
+        crossings += w0 * (w0 + h * k1[lp.drive_velocity]) < 0
+        np.testing.assert_array_equal(np.array(new(x, u)).ravel() + 0.0,
+                                      np.array(old(x, u)).ravel() + 0.0)
+    assert 10 < crossings < 190  # both branches were exercised
