@@ -424,7 +424,9 @@ class ClosedLoop:
         x, xc, v_pend = X[:nx], X[nx : nx + nc], X[nx + nc]
         w = ca.SX.sym("w", 4)  # r, r_dot, r_ddot [m...], noise [m]
         Pa = ca.SX.sym("P", npar)
-        P = Pa[:n_plant]
+        # a baked plant has no parameters: Pa[:0] is 1-by-0 in CasADi and vertcat would then
+        # count it as a row, so use an explicit 0-by-1 column
+        P = Pa[:n_plant] if n_plant else ca.SX(0, 1)
         hx = lp.h(x, P)  # measured position, drive velocity, friction at the sample start
         y_raw = hx[0] + w[3]
         q = ins.quantization

@@ -125,3 +125,30 @@ def test_split_substep_skips_only_a_zero_length_step(tb):
         np.testing.assert_array_equal(np.array(new(x, u)).ravel() + 0.0,
                                       np.array(old(x, u)).ravel() + 0.0)
     assert 10 < crossings < 190  # both branches were exercised
+
+
+def test_baked_plant_with_refinement_runs_and_equals_the_vm(cache, tb):
+    """A plant with no parametric form (GMS friction) is baked into the graph: the loop has no
+    plant parameters, only the refinement cap, and must still build (a regression: an empty
+    parameter slice was once counted as a row of the plant input) and equal the VM."""
+    from smcdesign.friction.gms import GMS, GMSParams
+    from smcdesign.sim.parametric import loop_plant
+
+    gms = GMS(GMSParams(k=(20.0, 10.0), alpha=(0.6, 0.4), sigma1=0.02, sigma2=0.004,
+                        fc=0.03, fs=0.04, vs=0.02))
+    plant = tb.true_plant().with_friction(gms)
+    assert not loop_plant(plant).parametric
+    loop = ClosedLoop(plant, tb.smc(), tb.instruments, jit=True, refine=True)
+    n_sub = loop.substeps
+    kern = loop.kernel(n_sub)
+    assert kern is not None
+    n = 300
+    t = loop.T * np.arange(n)
+    W = np.vstack([np.vstack(Sine(1e-6, 2.0).evaluate(t)), np.zeros((1, n))])
+    X0 = np.concatenate([loop.plant.initial_state(), loop.controller.initial_state(0.0),
+                         [0.0]])
+    xs, out = kern.run(X0, W, loop.graph_parameters(n_sub))
+    xs_vm, out_vm = _vm_run(loop, n_sub, X0, W)
+    assert np.max(np.abs(xs[:, 4])) > 1e-9  # the slide moved
+    np.testing.assert_array_equal(xs, xs_vm)
+    np.testing.assert_array_equal(out, out_vm)
