@@ -91,7 +91,7 @@ from smcdesign.sim.integrators import (
     supported_speed,
 )
 from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant, oscillatory_rate
-from smcdesign.sim.references import check_sampling
+from smcdesign.sim.references import check_sampling, is_immutable
 from smcdesign.sim.results import (
     DEFAULT_POSITION_BOUND,
     Bound,
@@ -341,8 +341,12 @@ class ClosedLoop:
         self.reference_bound = positive_bound("reference_bound", reference_bound, "m")
         self.relay_time = positive_bound("relay_time", relay_time, "s")
         self.refine = refine and plant.friction is not None
+        self._levels: dict[tuple[bool, int], int | None] = {}
         self.levels = self.levels_for(self.substeps)
         self._speeds: dict[int, float] = {}
+        self._rule: dict[float, int] = {}
+        # the checked samples of the last immutable reference (:meth:`_reference`)
+        self._ref_memo: tuple[Any, ...] | None = None
         self._ctrl_key: str | None = None
         self._runaway: dict[tuple[float, float], tuple[float, str]] = {}
 
@@ -357,8 +361,11 @@ class ClosedLoop:
         """Refinement levels of a run with ``n`` base substeps (``None``: no refinement)."""
         if not self.refine:
             return None
-        p = self.plant
-        return refine_levels(p, self.T, n, p.actuator_gain * p.u_max)
+        key = (self.refine, int(n))
+        if key not in self._levels:  # memoised: a pure function of the plant, T and n
+            p = self.plant
+            self._levels[key] = refine_levels(p, self.T, n, p.actuator_gain * p.u_max)
+        return self._levels[key]
 
     def graph_levels(self, n: int) -> int | None:
         """Levels the graph of ``n`` base substeps holds (``None``: no refinement): the
@@ -501,7 +508,13 @@ class ClosedLoop:
         if not speed > 0.0:
             return self.substeps
         w = REFERENCE_SPEED_MARGIN * speed
-        return max(self.substeps, _substeps_rule(self.plant, self.T, self._rho, w, -w))
+        hit = self._rule.get(w)
+        if hit is None:  # memoised by the speed: a pure function of the plant, T and w
+            if len(self._rule) > 64:
+                self._rule.clear()
+            hit = self._rule[w] = max(self.substeps,
+                                      _substeps_rule(self.plant, self.T, self._rho, w, -w))
+        return hit
 
     def run(
         self,
@@ -558,9 +571,16 @@ class ClosedLoop:
         n_sub = self.run_substeps(ref[1])
         check_run_cost(n_steps, n_sub, "this closed-loop run")
         rng = np.random.default_rng(self.instruments.seed if seed is None else seed)
-        noise = rng.normal(0.0, self.instruments.noise_std, n_steps) \
-            if self.instruments.noise_std > 0 else np.zeros(n_steps)
-        W = np.vstack([ref, noise[None, :]])
+        # W (4, N) as the transpose of a C-ordered (N, 4) array: the C kernel reads the rows
+        # of W.T in place (no per-run transposed copy); the values are those of
+        # vstack([ref, noise])
+        Wt = np.empty((n_steps, 4))
+        Wt[:, :3] = ref.T
+        if self.instruments.noise_std > 0:
+            Wt[:, 3] = rng.normal(0.0, self.instruments.noise_std, n_steps)
+        else:
+            Wt[:, 3] = 0.0
+        W = Wt.T
         xp0 = self.plant.initial_state() if x0 is None else np.asarray(x0, float).ravel()
         if xp0.size != self.plant.nx:
             raise ValueError(f"x0 must have {self.plant.nx} entries, got {xp0.size}")
@@ -623,24 +643,43 @@ class ClosedLoop:
         )
 
     def _reference(self, reference: Any, tk: FloatArray) -> FloatArray:
-        """(3, N) samples of r, r_dot, r_ddot, checked: sampling, finiteness, magnitude."""
+        """(3, N) samples of r, r_dot, r_ddot, checked: sampling, finiteness, magnitude.
+
+        The checked samples of an immutable reference
+        (:func:`~smcdesign.sim.references.is_immutable`) are kept for the next run of the
+        same object with the same samples, T and :attr:`reference_bound` (read-only: the
+        run copies what it keeps)."""
         n = tk.size
         if reference is None:
             return np.zeros((3, n))
+        memo = self._ref_memo
+        if (memo is not None and memo[0] is reference and memo[1] == n
+                and memo[2] == self.T and memo[3] == self.reference_bound):
+            return memo[4]  # type: ignore[no-any-return]
+        ref = self._checked_reference(reference, tk)
+        if is_immutable(reference):
+            ref.setflags(write=False)
+            self._ref_memo = (reference, n, self.T, self.reference_bound, ref)
+        return ref
+
+    def _checked_reference(self, reference: Any, tk: FloatArray) -> FloatArray:
+        """The samples of :meth:`_reference`, evaluated and checked."""
         check_sampling(reference, self.T)
         with np.errstate(over="ignore", invalid="ignore"):  # non-finite values are named below
             r, rd, rdd = reference.evaluate(tk)
         ref = np.vstack([np.broadcast_to(r, tk.shape), np.broadcast_to(rd, tk.shape),
                          np.broadcast_to(rdd, tk.shape)]).astype(float)
-        bad = np.argwhere(~np.isfinite(ref))
-        if bad.size:
+        fin = np.isfinite(ref)
+        if not fin.all():
+            bad = np.argwhere(~fin)
             i, k = int(bad[0, 0]), int(bad[0, 1])
             raise ValueError(
                 f"reference is not finite at sample {k} (t = {tk[k]:.6g} s): "
                 f"{('r', 'r_dot', 'r_ddot')[i]} = {ref[i, k]}"
             )
-        over = np.flatnonzero(np.abs(ref[0]) > self.reference_bound)
-        if over.size:
+        above = np.abs(ref[0]) > self.reference_bound
+        if above.any():
+            over = np.flatnonzero(above)
             k = int(over[0])
             raise ValueError(
                 f"reference r = {ref[0, k]:.6g} m at sample {k} (t = {tk[k]:.6g} s) is beyond "
@@ -676,8 +715,10 @@ class ClosedLoop:
         need = self.relay_time / self.T
         if not math.isfinite(need) or v.size < need:
             return []
-        idx = np.arange(v.size)
         sat = np.abs(v) >= u_max
+        if np.count_nonzero(sat) < need:  # no saturated stretch can be long enough
+            return []
+        idx = np.arange(v.size)
         start = np.maximum.accumulate(np.where(sat, 0, idx + 1))  # stretch start per sample
         flip = np.zeros(v.size, dtype=np.int64)
         flip[1:] = sat[1:] & sat[:-1] & (v[1:] != v[:-1])

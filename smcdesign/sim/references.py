@@ -63,6 +63,7 @@ __all__ = [
     "SCurveOrder",
     "reference_from_dict",
     "check_sampling",
+    "is_immutable",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -616,6 +617,18 @@ def reference_from_dict(d: Mapping[str, Any]) -> Reference:
     if not isinstance(kind, str) or kind not in _KINDS:
         raise ValueError(f"unknown reference kind {kind!r}; expected one of {sorted(_KINDS)}")
     return _KINDS[kind]._from_fields(d)
+
+
+def is_immutable(reference: Any) -> bool:
+    """Whether ``reference`` is one of this module's frozen references (exactly
+    :class:`Step`, :class:`Sine`, :class:`SCurve`, or a :class:`Sequence` of them), whose
+    samples are a pure function of the times: an engine may keep the checked samples of such
+    an object for its next run. Subclasses and other objects with ``evaluate`` are not (they
+    may hold mutable state)."""
+    kind = type(reference)
+    if kind is Sequence:
+        return all(is_immutable(ref) for _, ref in reference.segments)
+    return kind in (Step, Sine, SCurve)
 
 
 def check_sampling(reference: Any, T: float) -> None:

@@ -189,9 +189,10 @@ class Bound:
 
 def _violation(t: FloatArray, b: Bound) -> tuple[int, int, str] | None:
     v = np.asarray(b.values, dtype=float).ravel()
-    over = np.flatnonzero(~(np.abs(v) <= b.limit))  # NaN compares False: caught here too
-    if not over.size:
+    ok = np.abs(v) <= b.limit  # NaN compares False: caught here too
+    if ok.all():
         return None
+    over = np.flatnonzero(~ok)
     k = int(over[0])
     val = float(v[k])
     where = f"at step {k} (t = {t[k]:.6g} s)"
@@ -218,7 +219,8 @@ def check_divergence(
     """
     found: list[tuple[int, int, str]] = [(int(k), 2, msg) for k, msg in events]
     xx = np.asarray(x, dtype=float)
-    bad = np.argwhere(~np.isfinite(xx.reshape(xx.shape[0], -1)))
+    fin = np.isfinite(xx.reshape(xx.shape[0], -1))
+    bad = np.argwhere(~fin) if not fin.all() else np.empty((0, 2), dtype=np.intp)
     if bad.size:
         k, j = int(bad[0, 0]), int(bad[0, 1])
         found.append((k, -1, f"state {names[j]!r} became non-finite at step {k} "
