@@ -98,6 +98,7 @@ from smcdesign.sim.results import (
     SimResult,
     check_divergence,
     positive_bound,
+    relay_stretch,
 )
 
 __all__ = [
@@ -706,35 +707,4 @@ class ClosedLoop:
             Bound("controller command (before the DAC)", v_cmd, self.command_bound, "V",
                   f"command_bound, {self.command_bound / ins.u_max:g} x the DAC limit "
                   f"{ins.u_max:g} V"),
-        ), self._relay(t, v_dac))
-
-    def _relay(self, t: FloatArray, v: FloatArray) -> list[tuple[int, str]]:
-        """The first full-scale relay stretch of the DAC command ``v`` (see the module
-        docstring), vectorised: ``[(k0, message)]`` or ``[]``."""
-        u_max = self.instruments.u_max
-        need = self.relay_time / self.T
-        if not math.isfinite(need) or v.size < need:
-            return []
-        sat = np.abs(v) >= u_max
-        if np.count_nonzero(sat) < need:  # no saturated stretch can be long enough
-            return []
-        idx = np.arange(v.size)
-        start = np.maximum.accumulate(np.where(sat, 0, idx + 1))  # stretch start per sample
-        flip = np.zeros(v.size, dtype=np.int64)
-        flip[1:] = sat[1:] & sat[:-1] & (v[1:] != v[:-1])
-        flips = np.cumsum(flip)
-        start_c = np.minimum(start, v.size - 1)
-        hit = np.flatnonzero(sat & (idx - start + 1 >= need)
-                             & (flips - flips[start_c] >= RELAY_REVERSALS))
-        if not hit.size:
-            return []
-        k1 = int(hit[0])
-        k0 = int(start[k1])
-        n_rev = int(flips[k1] - flips[k0])
-        return [(k0, (
-            f"the loop lost control at step {k0} (t = {t[k0]:.6g} s): the DAC command sat at "
-            f"its limits ±{u_max:g} V on every sample from there to step {k1} "
-            f"({t[k1] - t[k0]:.6g} s), switching between them {n_rev} times; the controller "
-            f"acts as a full-scale relay (relay_time = {self.relay_time:g} s): its gains or "
-            "demand have run away"
-        ))]
+        ), relay_stretch(t, v_dac, ins.u_max, self.relay_time, self.T, RELAY_REVERSALS))

@@ -19,6 +19,7 @@ __all__ = [
     "Bound",
     "check_finite",
     "check_divergence",
+    "relay_stretch",
     "positive_bound",
     "NonFiniteStateError",
     "DEFAULT_POSITION_BOUND",
@@ -231,3 +232,37 @@ def check_divergence(
             found.append(hit)
     if found:
         raise NonFiniteStateError(min(found, key=lambda f: (f[0], f[1]))[2])
+
+
+def relay_stretch(t: FloatArray, v: FloatArray, u_max: float, relay_time: float, T: float,
+                  reversals: int) -> list[tuple[int, str]]:
+    """The first full-scale relay stretch of the DAC command ``v`` (see
+    :mod:`smcdesign.sim.closedloop`): at least ``relay_time`` [s] of samples at ±``u_max``
+    switching between the limits at least ``reversals`` times, vectorised: ``[(k0,
+    message)]`` (k0 the stretch's first step) or ``[]``."""
+    need = relay_time / T
+    if not math.isfinite(need) or v.size < need:
+        return []
+    sat = np.abs(v) >= u_max
+    if np.count_nonzero(sat) < need:  # no saturated stretch can be long enough
+        return []
+    idx = np.arange(v.size)
+    start = np.maximum.accumulate(np.where(sat, 0, idx + 1))  # stretch start per sample
+    flip = np.zeros(v.size, dtype=np.int64)
+    flip[1:] = sat[1:] & sat[:-1] & (v[1:] != v[:-1])
+    flips = np.cumsum(flip)
+    start_c = np.minimum(start, v.size - 1)
+    hit = np.flatnonzero(sat & (idx - start + 1 >= need)
+                         & (flips - flips[start_c] >= reversals))
+    if not hit.size:
+        return []
+    k1 = int(hit[0])
+    k0 = int(start[k1])
+    n_rev = int(flips[k1] - flips[k0])
+    return [(k0, (
+        f"the loop lost control at step {k0} (t = {t[k0]:.6g} s): the DAC command sat at "
+        f"its limits ±{u_max:g} V on every sample from there to step {k1} "
+        f"({t[k1] - t[k0]:.6g} s), switching between them {n_rev} times; the controller "
+        f"acts as a full-scale relay (relay_time = {relay_time:g} s): its gains or "
+        "demand have run away"
+    ))]
