@@ -8,14 +8,15 @@ again. :class:`LoopKernel` instead generates the C of the step's parts,
 * ``pre(X, w, P) -> (x, up, tail, out, level)``: instruments, controller, DAC, the plant's
   input and the refinement level of the sample (one SX function);
 * ``coarse(x, up) -> x_next``: the plain ZOH step of the base substeps (SX);
-* ``fine_l(x, up) -> x_next``, l = 0..L: the refined steps (the folds of
-  :func:`~smcdesign.sim.integrators.refine_switch`),
+* with refinement, the three pieces of a split substep with its length h as an input
+  (:func:`~smcdesign.sim.integrators.split_parts`): one set for every level,
 
 and a driver, appended to the same C file, that loops over the samples writing each state
 and output row straight into the caller's arrays::
 
-    for k in 0..N-1:  pre(X[k], W[k], P);  X[k+1][:nx] = level < 0 ? coarse : fine[level];
+    for k in 0..N-1:  pre(X[k], W[k], P);  X[k+1][:nx] = level < 0 ? coarse : fine(level);
                       X[k+1][nx:] = tail
+    fine(l):          n·2^l times: head(x, up, h); x = cross ? split(...) : plain(...)
 
 The arithmetic is CasADi's own generated code for each part, called in the order the MX
 graph calls them, so the run equals the graph's (tests/sim/test_cdriver.py checks it
@@ -29,7 +30,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import subprocess
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -40,15 +40,14 @@ from numpy.typing import NDArray
 
 from smcdesign.sim import compiled
 
-__all__ = ["LoopKernel", "kernel_source", "load_kernel"]
+__all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel"]
 
 FloatArray = NDArray[np.float64]
 
 _DRIVER = r"""
 /* ---- smcdesign driver: one closed-loop run (module smcdesign.sim.cdriver) ---- */
 #include <stdlib.h>
-typedef int (*smc_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
-static smc_fn smc_fine[] = {FINE_LIST};
+FINE_STEP
 CASADI_SYMBOL_EXPORT int smc_run(int n, const casadi_real* X0, const casadi_real* W,
                                  const casadi_real* P, casadi_real* Xs, casadi_real* out) {
   const casadi_real* arg[SZ_ARG];
@@ -68,33 +67,108 @@ CASADI_SYMBOL_EXPORT int smc_run(int n, const casadi_real* X0, const casadi_real
     res[4] = &level;
     ret = PRE(arg, res, iw, w, 0);
     if (ret) break;
-    arg[0] = x; arg[1] = up; res[0] = Xn;
     lv = (casadi_int) level;
-    if (lv < 0 || lv >= NFINE) ret = COARSE(arg, res, iw, w, 0);
-    else ret = smc_fine[lv](arg, res, iw, w, 0);
+    if (lv < 0 || lv > NLEVELS) {
+      arg[0] = x; arg[1] = up; res[0] = Xn;
+      ret = COARSE(arg, res, iw, w, 0);
+    } else {
+      ret = smc_fine((int) lv, x, up, Xn, arg, res, iw, w);
+    }
   }
   free(iw); free(w);
   return ret;
 }
 """
 
+#: The refined step of a level: NSUB·2^lv split substeps of h = TPER / (NSUB·2^lv), each
+#: its head and then the plain or the split piece (the MX fold of
+#: :func:`~smcdesign.sim.integrators._split_fold` and ``Function.conditional``: index 1 is
+#: the split piece, anything else the plain one).
+_FINE_STEP = r"""
+static int smc_fine(int lv, const casadi_real* x0, const casadi_real* up, casadi_real* xn,
+                    const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                    casadi_real* w) {
+  long long m = (long long) NSUB << lv, j;
+  casadi_real h = TPER / (casadi_real) m, y[NX], yn[NX], k1[NX], th, cr;
+  int i, ret = 0;
+  for (i = 0; i < NX; ++i) y[i] = x0[i];
+  for (j = 0; j < m; ++j) {
+    arg[0] = y; arg[1] = up; arg[2] = &h; res[0] = k1; res[1] = &th; res[2] = &cr;
+    ret = HEAD(arg, res, iw, w, 0);
+    if (ret) return ret;
+    arg[2] = k1; arg[3] = &th; arg[4] = &h; res[0] = yn;
+    ret = ((casadi_int) cr == 1) ? SPLIT(arg, res, iw, w, 0) : PLAIN(arg, res, iw, w, 0);
+    if (ret) return ret;
+    for (i = 0; i < NX; ++i) y[i] = yn[i];
+  }
+  for (i = 0; i < NX; ++i) xn[i] = y[i];
+  return 0;
+}
+"""
 
-def kernel_source(pre: ca.Function, coarse: ca.Function,
-                  fines: Sequence[ca.Function]) -> str:
+_NO_FINE = r"""
+static int smc_fine(int lv, const casadi_real* x0, const casadi_real* up, casadi_real* xn,
+                    const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                    casadi_real* w) {
+  (void) lv; (void) x0; (void) up; (void) xn; (void) arg; (void) res; (void) iw; (void) w;
+  return -2;
+}
+"""
+
+
+@dataclass(frozen=True, eq=False)
+class LoopParts:
+    """The pieces of a loop step, as :meth:`ClosedLoop._parts
+    <smcdesign.sim.closedloop.ClosedLoop._parts>` builds them.
+
+    Attributes
+    ----------
+    pre : casadi.Function
+        ``(X, w, P) -> (x, up, tail, out, level)`` (SX).
+    coarse : casadi.Function
+        ``(x, up) -> x_next``: the plain step of ``substeps`` RK4 substeps (SX).
+    split : tuple of casadi.Function or None
+        ``(head, plain, split)`` of :func:`~smcdesign.sim.integrators.split_parts`, or
+        ``None`` without refinement.
+    substeps : int
+        Base substeps per sample.
+    T : float
+        Sample period [s].
+    levels : int
+        Highest refinement level the step holds (-1: none).
+    """
+
+    pre: ca.Function
+    coarse: ca.Function
+    split: tuple[ca.Function, ca.Function, ca.Function] | None
+    substeps: int
+    T: float
+    levels: int
+
+
+def kernel_source(parts: LoopParts) -> str:
     """The C of the parts and the driver (module docstring); the parts' names must be
     distinct C identifiers."""
     cg = ca.CodeGenerator("smc_kernel.c", {"with_header": False})
-    fns = [pre, coarse, *fines]
+    fns = [parts.pre, parts.coarse, *(parts.split or ())]
     for f in fns:
         cg.add(f)
+    pre, coarse = parts.pre, parts.coarse
     nx = coarse.size1_in(0)
     sizes = {
         "SZ_ARG": max(f.sz_arg() for f in fns), "SZ_RES": max(f.sz_res() for f in fns),
         "SZ_IW": max(f.sz_iw() for f in fns), "SZ_W": max(f.sz_w() for f in fns),
         "NX": nx, "NUP": coarse.size1_in(1), "NXX": pre.size1_in(0), "NW": pre.size1_in(1),
-        "NOUT": pre.size1_out(3), "NFINE": max(len(fines), 1),
+        "NOUT": pre.size1_out(3), "NLEVELS": parts.levels if parts.split else -1,
+        "NSUB": parts.substeps,
     }
-    drv = _DRIVER.replace("FINE_LIST", ", ".join(f.name() for f in fines) or "0")
+    if parts.split is not None:
+        head, plain, split = parts.split
+        fine = (_FINE_STEP.replace("HEAD", head.name()).replace("PLAIN", plain.name())
+                .replace("SPLIT", split.name()).replace("TPER", repr(float(parts.T))))
+    else:
+        fine = _NO_FINE
+    drv = _DRIVER.replace("FINE_STEP", fine)
     drv = drv.replace("PRE", pre.name()).replace("COARSE", coarse.name())
     for k in sorted(sizes, key=len, reverse=True):  # NXX before NX
         drv = drv.replace(k, str(int(sizes[k])))
@@ -170,9 +244,9 @@ def _hash(src: str) -> str:
     return hashlib.sha256((tag + src).encode("utf-8")).hexdigest()[:24]
 
 
-def load_kernel(key: object, parts: tuple[ca.Function, ca.Function, Sequence[ca.Function]],
-                *, only_if_cached: bool = False) -> LoopKernel | None:
-    """The kernel of ``parts`` = (pre, coarse, fines), built and cached on disk (the
+def load_kernel(key: object, parts: LoopParts, *,
+                only_if_cached: bool = False) -> LoopKernel | None:
+    """The kernel of ``parts``, built and cached on disk (the
     folder of :func:`~smcdesign.sim.compiled.cache_dir`), or ``None``: compilation off or
     unavailable (:class:`~smcdesign.sim.compiled.CompileWarning` once), or not cached yet
     with ``only_if_cached``. ``key`` (the caller's graph key, a tuple of strings and
@@ -191,7 +265,7 @@ def load_kernel(key: object, parts: tuple[ca.Function, ca.Function, Sequence[ca.
     if not so.exists():
         if only_if_cached:
             return None
-        src = kernel_source(*parts[:2], parts[2])
+        src = kernel_source(parts)
         cc = compiled.compiler()
         if cc is None:
             compiled.fallback_warning("no C compiler 'cc' on PATH (SMCDESIGN_CC names "
@@ -210,7 +284,7 @@ def load_kernel(key: object, parts: tuple[ca.Function, ca.Function, Sequence[ca.
         so.unlink(missing_ok=True)
         if only_if_cached:
             return None
-        src = src or kernel_source(*parts[:2], parts[2])
+        src = src or kernel_source(parts)
         cc = compiled.compiler()
         try:
             if cc is None:
@@ -224,7 +298,7 @@ def load_kernel(key: object, parts: tuple[ca.Function, ca.Function, Sequence[ca.
     dp = ctypes.POINTER(ctypes.c_double)
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_int, dp, dp, dp, dp, dp]
-    pre = parts[0]
+    pre = parts.pre
     kern = LoopKernel(path=so, n_state=pre.size1_in(0), n_w=pre.size1_in(1),
                       n_par=pre.size1_in(2), n_out=pre.size1_out(3), _fn=fn)
     _KERNELS[digest] = kern

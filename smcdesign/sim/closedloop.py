@@ -75,7 +75,7 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.validate import fmt, integer_choice, real
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
-from smcdesign.sim.cdriver import LoopKernel, load_kernel
+from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
@@ -88,6 +88,7 @@ from smcdesign.sim.integrators import (
     refine_index_expr,
     refine_levels,
     runaway_speed,
+    split_parts,
     supported_speed,
 )
 from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant, oscillatory_rate
@@ -420,11 +421,11 @@ class ClosedLoop:
             _COMPILED.put(key, out)
         return out
 
-    def _parts(self, n: int, levels: int | None
-               ) -> tuple[ca.Function, ca.Function, list[ca.Function]]:
-        """The loop step's parts (:mod:`smcdesign.sim.cdriver`): ``pre(X, w, P) -> (x, up,
-        tail, out, level)`` (SX), the coarse ZOH step of ``n`` substeps (SX) and the refined
-        steps of levels 0..``levels`` (none without refinement: level is then -1)."""
+    def _parts(self, n: int, levels: int | None) -> LoopParts:
+        """The loop step's parts (:class:`~smcdesign.sim.cdriver.LoopParts`): ``pre(X, w,
+        P) -> (x, up, tail, out, level)`` (SX), the coarse ZOH step of ``n`` substeps (SX)
+        and, with refinement, the split-substep pieces of levels 0..``levels``
+        (:func:`~smcdesign.sim.integrators.split_parts`; without refinement level is -1)."""
         lp, ctrl, ins = self.loop_plant, self.controller, self.instruments
         nx, nc, n_plant = lp.nx, max(ctrl.nc, 1), lp.p.size
         npar = n_plant + (levels is not None)  # [plant parameters; refinement cap]
@@ -456,23 +457,23 @@ class ClosedLoop:
         us = ca.SX.sym("up", up.numel())
         coarse = ca.Function("smc_coarse", [xs, us],
                              [_cached_step(lp.f, nx, self.T, n, None)(xs, us)])
-        fines: list[ca.Function] = []
-        if levels is not None:
-            xm, um = ca.MX.sym("x", nx), ca.MX.sym("up", up.numel())
-            for lv in range(levels + 1):
-                fold = _split_fold(lp.f, nx, self.T, n * 2**lv, iw)
-                fines.append(ca.Function(f"smc_fine{lv}", [xm, um], [fold(xm, um)]))
-        return pre, coarse, fines
+        split = None if levels is None else split_parts(lp.f, nx, iw)
+        return LoopParts(pre, coarse, split, n, self.T, -1 if levels is None else levels)
 
     def _build_step(self, n: int, levels: int | None) -> ca.Function:
         """The parts of :meth:`_parts` as one step ``(X, w, P) -> (X_next, out)`` (the
-        refinement a ``Function.conditional`` that evaluates only the selected branch)."""
-        pre, coarse, fines = self._parts(n, levels)
+        refinement a ``Function.conditional`` that evaluates only the selected branch: the
+        split substeps of level l folded over n·2^l substeps, as the C driver loops them)."""
+        parts = self._parts(n, levels)
+        pre, coarse = parts.pre, parts.coarse
         Xm = ca.MX.sym("X", pre.size1_in(0))
         wm = ca.MX.sym("w", pre.size1_in(1))
         Pm = ca.MX.sym("P", pre.size1_in(2))
         xm, upm, tail, outm, lvl = pre(Xm, wm, Pm)
-        if fines:
+        if parts.split is not None:
+            lp = self.loop_plant
+            fines = [_split_fold(lp.f, lp.nx, self.T, n * 2**lv, lp.drive_velocity)
+                     for lv in range(parts.levels + 1)]
             x_n = ca.Function.conditional("refine", fines, coarse)(lvl, xm, upm)
         else:
             x_n = coarse(xm, upm)

@@ -98,6 +98,7 @@ __all__ = [
     "max_refine_levels",
     "refine_index_expr",
     "refine_switch",
+    "split_parts",
     "supported_speed",
     "RK4_REAL_STABILITY_LIMIT",
 ]
@@ -375,28 +376,50 @@ def refine_index_expr(accel: Any, speed: Any, T: float, substeps: int, levels: A
     return ca.if_else(zone, level, -1.0)
 
 
-def _split_substep(f: ca.Function, nx: int, h: float, kink: int) -> ca.Function:
-    """One substep of :func:`rk4_step` with ``kink_index`` (length ``h``), evaluating the
-    second RK4 step only when a crossing is predicted: without one it has zero length, and
-    x + 0·(…) is x, so skipping it gives the same numbers at half the cost (an MX
-    ``Function.conditional``: only the selected branch runs)."""
+@lru_cache(maxsize=64)
+def split_parts(f: ca.Function, nx: int, kink: int
+                ) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The pieces of one split substep of :func:`rk4_step` (``kink_index``), with the substep
+    length ``h`` an input, as SX functions:
+
+    * ``split_head(x, u, h) -> (k1, theta, cross)``: the derivative at the substep start,
+      the predicted crossing fraction and whether a crossing is predicted (0 or 1);
+    * ``split_plain(x, u, k1, theta, h) -> x_next``: the RK4 step (no crossing: the second
+      part has zero length, and x + 0·(…) is x);
+    * ``split_cross(x, u, k1, theta, h) -> x_next``: the two RK4 steps split at theta·h.
+
+    One set serves every refinement level (h = T / (substeps·2^level)), in the MX graph of
+    :func:`_split_substep` and in the C driver of :mod:`smcdesign.sim.cdriver` alike, so
+    both run the same generated arithmetic."""
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", f.size1_in(1))
+    h = ca.SX.sym("h")
     k1 = f(x, u)
     w0 = x[kink]
     w_pred = w0 + h * k1[kink]
     cross = w0 * w_pred < 0
     theta = ca.if_else(cross, w0 / (w0 - w_pred), 1.0)
-    head = ca.Function("split_head", [x, u], [k1, theta, cross])
+    head = ca.Function("split_head", [x, u, h], [k1, theta, cross])
     k1s, ths = ca.SX.sym("k1", nx), ca.SX.sym("theta")
-    plain = ca.Function("split_plain", [x, u, k1s, ths], [_rk4(f, x, u, h, k1s)])
+    plain = ca.Function("split_plain", [x, u, k1s, ths, h], [_rk4(f, x, u, h, k1s)])
     xc = _rk4(f, x, u, ths * h, k1s)
-    split = ca.Function("split_cross", [x, u, k1s, ths], [_rk4(f, xc, u, (1.0 - ths) * h)])
+    split = ca.Function("split_cross", [x, u, k1s, ths, h], [_rk4(f, xc, u, (1.0 - ths) * h)])
+    return head, plain, split
+
+
+def _split_substep(f: ca.Function, nx: int, h: float, kink: int) -> ca.Function:
+    """One substep of :func:`rk4_step` with ``kink_index`` (length ``h``), evaluating the
+    second RK4 step only when a crossing is predicted: without one it has zero length, and
+    x + 0·(…) is x, so skipping it gives the same numbers at half the cost (an MX
+    ``Function.conditional`` over the pieces of :func:`split_parts`: only the selected
+    branch runs)."""
+    head, plain, split = split_parts(f, nx, kink)
     branch = ca.Function.conditional("split_branch", [plain, split], plain)
     xm = ca.MX.sym("x", nx)
     um = ca.MX.sym("u", f.size1_in(1))
-    k1m, thm, crm = head(xm, um)
-    return ca.Function("zoh_substep_split", [xm, um], [branch(crm, xm, um, k1m, thm)],
+    hm = ca.MX(float(h))
+    k1m, thm, crm = head(xm, um, hm)
+    return ca.Function("zoh_substep_split", [xm, um], [branch(crm, xm, um, k1m, thm, hm)],
                        ["x", "u"], ["xf"])
 
 
