@@ -77,6 +77,7 @@ from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
 from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
+from smcdesign.sim.lifting import Lifted, lift
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
     _cached_step,
@@ -209,22 +210,35 @@ _PARTS = _LRU(64)
 _KERNELS = _LRU(64)
 
 
-#: Controller keys by the id of the controller's step function (kept alive beside its key,
-#: so the id is not reused): a Monte Carlo builds one ClosedLoop per draw with one
-#: controller, whose step is serialized once.
-_CTRL_KEYS: dict[int, tuple[ca.Function, str]] = {}
+#: Baked controller steps (those :func:`~smcdesign.sim.lifting.lift` refuses) by the id of
+#: the step function, kept alive beside their entry so the id is not reused.
+_BAKED: dict[int, tuple[ca.Function, Lifted]] = {}
 
 
-def _controller_key(ctrl: DiscreteController) -> str:
+def _lifted_controller(ctrl: DiscreteController) -> Lifted:
+    """The controller's step with its numbers as an input (:func:`~smcdesign.sim.lifting.lift`,
+    memoised per step function): controllers that differ only in their numbers share a
+    structure key and so one loop graph. A step that cannot be lifted (a table lookup, say)
+    is used as it is, with no numbers to pass, keyed by its serialization: one graph per
+    controller."""
     fn = ctrl.step_function()
-    hit = _CTRL_KEYS.get(id(fn))
+    try:
+        return lift(fn)
+    except ValueError:
+        pass
+    hit = _BAKED.get(id(fn))
     if hit is not None and hit[0] is fn:
         return hit[1]
-    key = hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
-    if len(_CTRL_KEYS) > 256:
-        _CTRL_KEYS.clear()
-    _CTRL_KEYS[id(fn)] = (fn, key)
-    return key
+    ins = [ca.SX.sym(fn.name_in(j), fn.sparsity_in(j)) for j in range(fn.n_in())]
+    c = ca.SX.sym("c", 0)
+    wrapped = ca.Function(f"{fn.name()}_baked", [*ins, c], fn(*ins),
+                          [*fn.name_in(), "c"], fn.name_out())
+    key = "baked:" + hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
+    out = Lifted(key=key, function=wrapped, values=np.zeros(0))
+    if len(_BAKED) > 256:
+        _BAKED.clear()
+    _BAKED[id(fn)] = (fn, out)
+    return out
 
 
 def graph_stats() -> dict[str, int]:
@@ -349,7 +363,7 @@ class ClosedLoop:
         self._rule: dict[float, int] = {}
         # the checked samples of the last immutable reference (:meth:`_reference`)
         self._ref_memo: tuple[Any, ...] | None = None
-        self._ctrl_key: str | None = None
+        self._lifted: Lifted | None = None
         self._runaway: dict[tuple[float, float], tuple[float, str]] = {}
 
     def _supported(self, n: int) -> float:
@@ -377,19 +391,26 @@ class ClosedLoop:
         return max_refine_levels(n) if self.refine else None
 
     def graph_parameters(self, n: int) -> FloatArray:
-        """The ``P`` input of the graph of ``n`` base substeps: the plant's parameters, then
-        the run's refinement cap (:meth:`levels_for`) when refining."""
+        """The ``P`` input of the graph of ``n`` base substeps: the plant's parameters, the
+        controller's numbers (:func:`~smcdesign.sim.lifting.lift`), then the run's
+        refinement cap (:meth:`levels_for`) when refining."""
         lv = self.levels_for(n)
-        p = self.loop_plant.p
-        return p if lv is None else np.concatenate([p, [float(lv)]])
+        parts = [self.loop_plant.p, self._ctrl().values]
+        if lv is not None:
+            parts.append(np.array([float(lv)]))
+        return np.concatenate(parts)
+
+    def _ctrl(self) -> Lifted:
+        """The controller's step with its numbers as inputs (memoised per loop)."""
+        if self._lifted is None:
+            self._lifted = _lifted_controller(self.controller)
+        return self._lifted
 
     def _graph_key(self, n: int) -> tuple[Any, ...]:
         ins = self.instruments
-        if self._ctrl_key is None:  # serializing the controller's step costs ~0.2 ms
-            self._ctrl_key = _controller_key(self.controller)
         lp = self.loop_plant
         baked = () if lp.parametric else (lp.gain, lp.vs)  # numbers in the graph, not in P
-        return (lp.key, baked, self._ctrl_key, self.controller.nc,
+        return (lp.key, baked, self._ctrl().key, self.controller.nc,
                 ins.quantization, ins.delay, ins.u_max, self.T, n, self.graph_levels(n))
 
     def step_function(self, substeps: int | None = None) -> ca.Function:
@@ -428,7 +449,10 @@ class ClosedLoop:
         (:func:`~smcdesign.sim.integrators.split_parts`; without refinement level is -1)."""
         lp, ctrl, ins = self.loop_plant, self.controller, self.instruments
         nx, nc, n_plant = lp.nx, max(ctrl.nc, 1), lp.p.size
-        npar = n_plant + (levels is not None)  # [plant parameters; refinement cap]
+        lifted = self._ctrl()
+        n_ctrl = lifted.values.size
+        # [plant parameters; controller numbers; refinement cap]
+        npar = n_plant + n_ctrl + (levels is not None)
         X = ca.SX.sym("X", nx + nc + 1)
         x, xc, v_pend = X[:nx], X[nx : nx + nc], X[nx + nc]
         w = ca.SX.sym("w", 4)  # r, r_dot, r_ddot [m...], noise [m]
@@ -440,7 +464,7 @@ class ClosedLoop:
         y_raw = hx[0] + w[3]
         q = ins.quantization
         y = q * ca.floor(y_raw / q + 0.5) if q > 0 else y_raw
-        xc_n, v_cmd, log = ctrl.step_function()(xc, y, w[:3])
+        xc_n, v_cmd, log = lifted.function(xc, y, w[:3], Pa[n_plant : n_plant + n_ctrl])
         v_sat = ca.fmax(-ins.u_max, ca.fmin(ins.u_max, v_cmd))
         v_app = v_pend if ins.delay == 1 else v_sat
         out = ca.vertcat(y, v_sat, v_app, log, v_cmd, hx)
@@ -449,7 +473,7 @@ class ClosedLoop:
         if levels is None:
             level: Any = ca.SX(-1.0)
         else:
-            level = refine_index_expr(lp.f(x, up)[iw], x[iw], self.T, n, Pa[n_plant],
+            level = refine_index_expr(lp.f(x, up)[iw], x[iw], self.T, n, Pa[npar - 1],
                                       *lp.vs_expr(up, 1))
         pre = ca.Function("smc_pre", [X, w, Pa], [x, up, ca.vertcat(xc_n, v_sat), out, level],
                           ["X", "w", "P"], ["x", "up", "tail", "out", "level"])
