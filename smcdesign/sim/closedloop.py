@@ -77,7 +77,6 @@ from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
 from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
-from smcdesign.sim.lifting import Lifted, lift
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
     _cached_step,
@@ -92,6 +91,7 @@ from smcdesign.sim.integrators import (
     split_parts,
     supported_speed,
 )
+from smcdesign.sim.lifting import Lifted, lift
 from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant, oscillatory_rate
 from smcdesign.sim.references import check_sampling, is_immutable
 from smcdesign.sim.results import (

@@ -15,8 +15,9 @@ mapped, per controller) and its own C compilation. :func:`lift` rewrites the ste
 
 The rewrite replays the function's expression graph node by node (``SX.unary``/``SX.binary``
 of the same operation codes on the same operands), so the lifted function evaluates the
-same IEEE operations on the same values as the original: :func:`lift` checks that both give the same bits at test inputs and
-raises if not (an operation the replay does not know, say). A value that changes the
+same IEEE operations on the same values as the original: :func:`lift` checks that both
+give the same bits at test inputs and raises if not (an operation the replay does not
+know, say). A value that changes the
 structure (a gain of exactly 0 that CasADi folds away, a boundary layer switched on) gives
 another key: correct by construction, only not shared.
 """
