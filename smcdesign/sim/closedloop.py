@@ -231,7 +231,9 @@ def _lifted_controller(ctrl: DiscreteController) -> Lifted:
         return hit[1]
     ins = [ca.SX.sym(fn.name_in(j), fn.sparsity_in(j)) for j in range(fn.n_in())]
     c = ca.SX.sym("c", 0)
-    wrapped = ca.Function(f"{fn.name()}_baked", [*ins, c], fn(*ins),
+    res = fn(*ins)
+    wrapped = ca.Function(f"{fn.name()}_baked", [*ins, c],
+                          list(res) if isinstance(res, (list, tuple)) else [res],
                           [*fn.name_in(), "c"], fn.name_out())
     key = "baked:" + hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
     out = Lifted(key=key, function=wrapped, values=np.zeros(0))

@@ -160,11 +160,11 @@ def _replay(fn: ca.Function, nodes: list[tuple[int, tuple[_Ref, ...]]],
             return ca.SX(0.0)
         return built[r[1]]
 
-    for o, refs in nodes:
-        if len(refs) == 1:
-            built.append(ca.SX.unary(o, get(refs[0])))
+    for o, operands in nodes:
+        if len(operands) == 1:
+            built.append(ca.SX.unary(o, get(operands[0])))
         else:
-            built.append(ca.SX.binary(o, get(refs[0]), get(refs[1])))
+            built.append(ca.SX.binary(o, get(operands[0]), get(operands[1])))
     res = []
     for j, refs in enumerate(outs):
         m = ca.SX(fn.sparsity_out(j))
@@ -204,19 +204,17 @@ def lift(fn: ca.Function) -> Lifted:
     if fn.class_name() != "SXFunction":
         raise ValueError(f"lift needs an SX function, got {fn.class_name()} {fn.name()!r}")
     key, nodes, outs, consts = _canonical(fn)
-    shared = _BY_KEY.get(key)
-    fresh = shared is None
-    if fresh:
-        shared = _replay(fn, nodes, outs, len(consts))
+    known = _BY_KEY.get(key)
+    fresh = known is None
+    shared = _replay(fn, nodes, outs, len(consts)) if known is None else known
     values = np.array(consts, dtype=float)
     # the same bits at test inputs: several the first time a structure is seen, one for
     # every further function of it (are its numbers in the right places?)
     for seed in range(4 if fresh else 1):
         args = _test_inputs(fn, seed)
-        ref = fn(*args)
-        got = shared(*args, values)
-        ref = ref if isinstance(ref, (list, tuple)) else [ref]
-        got = got if isinstance(got, (list, tuple)) else [got]
+        r0, g0 = fn(*args), shared(*args, values)
+        ref = list(r0) if isinstance(r0, (list, tuple)) else [r0]
+        got = list(g0) if isinstance(g0, (list, tuple)) else [g0]
         if not all(_same(r, g) for r, g in zip(ref, got, strict=True)):
             raise ValueError(f"lifting the constants of {fn.name()!r} changed its results "
                              "(an operation the replay does not reproduce)")
