@@ -163,9 +163,37 @@ class Instruments:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
 
+#: Samples per call of the VM's ``mapaccum`` (:func:`_vm_run`): building a ``mapaccum`` of
+#: the loop step costs ~80 ms whatever its length, so one length per graph serves runs of
+#: every duration (the last chunk's padding samples are computed and dropped).
+VM_CHUNK = 1024
+
+
 @lru_cache(maxsize=32)
 def _mapped(step: ca.Function, n: int) -> ca.Function:
     return step.mapaccum("closed_loop", n)
+
+
+def _vm_run(step: ca.Function, X0: FloatArray, W: FloatArray, P: FloatArray
+            ) -> tuple[FloatArray, FloatArray]:
+    """The run on CasADi's VM in chunks of :data:`VM_CHUNK` samples: states (N+1, nX) and
+    outputs (n_out, N), the same numbers as one ``mapaccum`` over all N samples (the step
+    is applied in the same order; chunking only passes the state on)."""
+    n = W.shape[1]
+    m = min(n, VM_CHUNK)
+    fn = _mapped(step, m)
+    xs, outs = [X0[None, :]], []
+    x = X0
+    for k0 in range(0, n, m):
+        w = W[:, k0 : k0 + m]
+        k = w.shape[1]
+        if k < m:  # pad with the last column: computed, then dropped
+            w = np.hstack([w, np.repeat(w[:, -1:], m - k, axis=1)])
+        Xf, out = evaluate(fn, x, w, P)
+        xs.append(Xf[:, :k].T)
+        outs.append(out[:, :k])
+        x = Xf[:, k - 1]
+    return np.vstack(xs), np.hstack(outs)
 
 
 #: Work of a run, samples × substeps, from which ``jit=None`` compiles a loop that is not in
@@ -208,6 +236,9 @@ _COMPILED = _LRU(64)
 #: The parts of each graph (:meth:`ClosedLoop._parts`) and their loaded C run kernels.
 _PARTS = _LRU(64)
 _KERNELS = _LRU(64)
+#: Work (samples × substeps) each graph has run on the VM in this process (ski rental: once
+#: the VM has cost what the compiler would, compile).
+_VM_WORK: dict[Any, float] = {}
 
 
 #: Baked controller steps (those :func:`~smcdesign.sim.lifting.lift` refuses) by the id of
@@ -276,8 +307,10 @@ class ClosedLoop:
     jit : bool, optional
         Compile the loop step to C (:func:`~smcdesign.sim.compiled.compile_function`: on-disk
         cache, VM fallback). ``None`` (default): as ``SMCDESIGN_JIT`` says, else compile when
-        the run's work (samples × substeps) is at least :data:`JIT_MIN_WORK` or the compiled
-        step is already cached.
+        the run's work (samples × substeps) plus what its graph already ran on the VM in
+        this process (every loop of its structure: plants and controllers that differ only
+        in their numbers) reaches :data:`JIT_MIN_WORK`, or the compiled step is already
+        cached.
     parametric : bool
         Plant parameters as inputs of the graph (:func:`~smcdesign.sim.parametric.loop_plant`,
         default ``True``): loops on plants of one structure share one graph (and one C
@@ -521,7 +554,11 @@ class ClosedLoop:
         parts = _PARTS.get(key)
         if parts is None:
             parts = _PARTS.put(key, self._parts(n, self.graph_levels(n)))
-        kern = load_kernel(key, parts, only_if_cached=jit is None and work < JIT_MIN_WORK)
+        # jit=None compiles once the VM work of this graph in this process (its structure:
+        # every controller and plant of it) plus this run's reaches JIT_MIN_WORK
+        spent = _VM_WORK.get(key, 0.0)
+        kern = load_kernel(key, parts,
+                           only_if_cached=jit is None and spent + work < JIT_MIN_WORK)
         if kern is not None:
             _KERNELS.put(key, kern)
         return kern
@@ -638,9 +675,11 @@ class ClosedLoop:
         if kern is not None:
             return kern.run(X0, W, self.graph_parameters(n_sub))
         step = self.step_function(n_sub)  # the VM: no compiler, jit off or not cached yet
-        Xf, out = evaluate(_mapped(step, n_steps), X0, W, self.graph_parameters(n_sub))
-        Xs = np.vstack([X0[None, :], Xf.T])
-        return Xs, out
+        key = self._graph_key(n_sub)
+        if len(_VM_WORK) > 1024:
+            _VM_WORK.clear()
+        _VM_WORK[key] = _VM_WORK.get(key, 0.0) + float(n_steps * n_sub)
+        return _vm_run(step, X0, W, self.graph_parameters(n_sub))
 
     def _result(self, t: FloatArray, ref: FloatArray, Xs: FloatArray, out: FloatArray,
                 xp0: FloatArray) -> SimResult:
