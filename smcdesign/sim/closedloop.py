@@ -236,6 +236,9 @@ _COMPILED = _LRU(64)
 #: The parts of each graph (:meth:`ClosedLoop._parts`) and their loaded C run kernels.
 _PARTS = _LRU(64)
 _KERNELS = _LRU(64)
+#: The checked samples of the last immutable references run (:meth:`ClosedLoop._reference`),
+#: by id, each kept beside its reference so the id is not reused.
+_REF_MEMO: dict[int, tuple[Any, ...]] = {}
 #: Work (samples × substeps) each graph has run on the VM in this process (ski rental: once
 #: the VM has cost what the compiler would, compile).
 _VM_WORK: dict[Any, float] = {}
@@ -397,7 +400,6 @@ class ClosedLoop:
         self._speeds: dict[int, float] = {}
         self._rule: dict[float, int] = {}
         # the checked samples of the last immutable reference (:meth:`_reference`)
-        self._ref_memo: tuple[Any, ...] | None = None
         self._lifted: Lifted | None = None
         self._runaway: dict[tuple[float, float], tuple[float, str]] = {}
 
@@ -714,19 +716,22 @@ class ClosedLoop:
 
         The checked samples of an immutable reference
         (:func:`~smcdesign.sim.references.is_immutable`) are kept for the next run of the
-        same object with the same samples, T and :attr:`reference_bound` (read-only: the
-        run copies what it keeps)."""
+        same object with the same samples, T and :attr:`reference_bound`, by any loop of
+        the process (a Monte Carlo builds one loop per draw; read-only: the run copies
+        what it keeps)."""
         n = tk.size
         if reference is None:
             return np.zeros((3, n))
-        memo = self._ref_memo
+        memo = _REF_MEMO.get(id(reference))
         if (memo is not None and memo[0] is reference and memo[1] == n
                 and memo[2] == self.T and memo[3] == self.reference_bound):
             return memo[4]  # type: ignore[no-any-return]
         ref = self._checked_reference(reference, tk)
         if is_immutable(reference):
             ref.setflags(write=False)
-            self._ref_memo = (reference, n, self.T, self.reference_bound, ref)
+            if len(_REF_MEMO) >= 16:
+                _REF_MEMO.clear()
+            _REF_MEMO[id(reference)] = (reference, n, self.T, self.reference_bound, ref)
         return ref
 
     def _checked_reference(self, reference: Any, tk: FloatArray) -> FloatArray:

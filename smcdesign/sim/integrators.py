@@ -271,6 +271,9 @@ def default_substeps(model: PlantModel, T: float, *, max_speed: float | None = N
     return _substeps_rule(model, T, _oscillatory_rate(model), w_pos, w_neg)
 
 
+_SPEED_GRID = np.geomspace(1e-12, 1e12, 2401)
+
+
 def supported_speed(model: PlantModel, T: float, substeps: int) -> float:
     """Largest drive speed magnitude [drive unit/s] up to which ``substeps`` RK4 substeps per
     sample ``T`` [s] keep the sliding bristle mode within the rule of
@@ -280,18 +283,28 @@ def supported_speed(model: PlantModel, T: float, substeps: int) -> float:
     if model.friction is None:
         return math.inf
     h = _check_period(T) / int(substeps)
-    grid = np.geomspace(1e-12, 1e12, 2401)  # 2.3 % apart, then 1e-5 relative inside
-    best = math.inf
-    for sign in (1.0, -1.0):
-        bad = h * sliding_bristle_rate(model, sign * grid) > _SLIDE_HLAMBDA
-        if not np.any(bad):
+    grid = _SPEED_GRID  # 2.3 % apart, then 1e-5 relative inside
+    m = grid.size
+    # both directions in one evaluation of the rate: [+grid, -grid]
+    bad = (h * sliding_bristle_rate(model, np.concatenate([grid, -grid]))
+           > _SLIDE_HLAMBDA).reshape(2, m)
+    fines, signs, los = [], [], []
+    for row, sign in zip(bad, (1.0, -1.0), strict=True):
+        if not np.any(row):
             continue
-        k = int(np.argmax(bad))
+        k = int(np.argmax(row))
         lo = 0.0 if k == 0 else float(grid[k - 1])
-        fine = np.linspace(lo, float(grid[k]), 2001)
-        bad = h * sliding_bristle_rate(model, sign * fine) > _SLIDE_HLAMBDA
-        j = int(np.argmax(bad))
-        best = min(best, float(fine[j - 1]) if j > 0 else lo)  # the last speed within it
+        fines.append(sign * np.linspace(lo, float(grid[k]), 2001))
+        signs.append(sign)
+        los.append(lo)
+    if not fines:
+        return math.inf
+    rows = (h * sliding_bristle_rate(model, np.concatenate(fines))
+            > _SLIDE_HLAMBDA).reshape(len(fines), -1)
+    best = math.inf
+    for row, fine, lo in zip(rows, fines, los, strict=True):
+        j = int(np.argmax(row))
+        best = min(best, abs(float(fine[j - 1])) if j > 0 else lo)  # the last speed within
     return best
 
 
