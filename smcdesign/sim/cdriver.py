@@ -27,9 +27,13 @@ against CasADi's virtual machine). The shared object is built and cached as
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
+import queue
 import subprocess
+import threading
+from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -40,7 +44,7 @@ from numpy.typing import NDArray
 
 from smcdesign.sim import compiled
 
-__all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel"]
+__all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel", "wait_for_background"]
 
 FloatArray = NDArray[np.float64]
 
@@ -244,14 +248,78 @@ def _hash(src: str) -> str:
     return hashlib.sha256((tag + src).encode("utf-8")).hexdigest()[:24]
 
 
-def load_kernel(key: object, parts: LoopParts, *,
-                only_if_cached: bool = False) -> LoopKernel | None:
+#: Background compilations, by cache key (:func:`load_kernel` ``background``): one compiler
+#: process at a time on a daemon worker thread, so an interactive study keeps running on
+#: the VM meanwhile (another core compiles). At most :data:`MAX_QUEUED` wait; at exit the
+#: queue is dropped and only a compile already running is waited for (its output is
+#: written atomically, so an interrupted one leaves nothing half-written).
+MAX_QUEUED = 4
+_PENDING: dict[str, Future[None]] = {}
+_QUEUE: queue.Queue[tuple[Future[None], str, str, Path] | None] = queue.Queue()
+_WORKER: list[threading.Thread] = []
+
+
+def _worker() -> None:
+    while True:
+        item = _QUEUE.get()
+        if item is None:
+            return
+        fut, cc, src, so = item
+        if not fut.set_running_or_notify_cancel():
+            continue
+        try:
+            compiled.build_shared(cc, src, so)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller via the future
+            fut.set_exception(exc)
+        else:
+            fut.set_result(None)
+
+
+def _at_exit() -> None:
+    while True:  # drop what has not started
+        try:
+            item = _QUEUE.get_nowait()
+        except queue.Empty:
+            break
+        if item is not None:
+            item[0].cancel()
+    if _WORKER:
+        _QUEUE.put(None)
+        _WORKER[0].join(timeout=30.0)
+
+
+def _background(digest: str, cc: str, src: str, so: Path) -> None:
+    if sum(not f.done() for f in _PENDING.values()) >= MAX_QUEUED:
+        return  # asked again on a later run
+    if not _WORKER:
+        t = threading.Thread(target=_worker, name="smcdesign-cc", daemon=True)
+        t.start()
+        _WORKER.append(t)
+        atexit.register(_at_exit)
+    fut: Future[None] = Future()
+    _PENDING[digest] = fut
+    _QUEUE.put((fut, cc, src, so))
+
+
+def wait_for_background() -> None:
+    """Wait until the background compilations in flight have finished (tests, benchmarks)."""
+    for fut in list(_PENDING.values()):
+        try:
+            fut.result()
+        except (OSError, subprocess.CalledProcessError, CancelledError):
+            pass
+
+
+def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
+                background: bool = False) -> LoopKernel | None:
     """The kernel of ``parts``, built and cached on disk (the
     folder of :func:`~smcdesign.sim.compiled.cache_dir`), or ``None``: compilation off or
     unavailable (:class:`~smcdesign.sim.compiled.CompileWarning` once), or not cached yet
-    with ``only_if_cached``. ``key`` (the caller's graph key, a tuple of strings and
-    numbers with a stable ``repr``) must determine ``parts`` given the package's code; the
-    C is generated only to compile."""
+    with ``only_if_cached``. With ``background`` (and ``only_if_cached``), a kernel that is
+    not cached yet is compiled on a worker thread and ``None`` returned until it is ready.
+    ``key`` (the caller's graph key, a tuple of strings and numbers with a stable ``repr``)
+    must determine ``parts`` given the package's code; the C is generated only to
+    compile."""
     if compiled.jit_setting() is False:
         return None
     digest = _HASHES.get(key)
@@ -261,9 +329,24 @@ def load_kernel(key: object, parts: LoopParts, *,
     if kern is not None:
         return kern
     so = compiled.cache_dir() / f"smc_kernel_{digest}.so"
+    pending = _PENDING.get(digest)
+    if pending is not None:
+        if not pending.done():
+            return None
+        del _PENDING[digest]
+        exc = None if pending.cancelled() else pending.exception()
+        if exc is not None:  # the compiler failed: the VM, with the one warning
+            detail = getattr(exc, "stderr", "") or str(exc)
+            compiled.fallback_warning(f"background compile failed: "
+                                      f"{str(detail).strip().splitlines()[-1:]}")
+            return None
     src = ""
     if not so.exists():
         if only_if_cached:
+            if background:
+                cc = compiled.compiler()
+                if cc is not None:  # the source here (CasADi is not thread-safe), cc there
+                    _background(digest, cc, kernel_source(parts), so)
             return None
         src = kernel_source(parts)
         cc = compiled.compiler()
@@ -306,6 +389,8 @@ def load_kernel(key: object, parts: LoopParts, *,
 
 
 def _reset_for_tests() -> None:
-    """Forget loaded kernels and memoised hashes."""
+    """Forget loaded kernels and memoised hashes (after the compilations in flight)."""
+    wait_for_background()
+    _PENDING.clear()
     _KERNELS.clear()
     _HASHES.clear()

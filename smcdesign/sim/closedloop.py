@@ -201,6 +201,16 @@ def _vm_run(step: ca.Function, X0: FloatArray, W: FloatArray, P: FloatArray
 #: takes for the paper's loop step (≈ 1.3 s at 6.5e5 substep-samples per second).
 JIT_MIN_WORK = 800_000
 
+#: Work of a graph (this run's plus what its structure already ran on the VM in the process)
+#: from which ``jit=None`` compiles its kernel in the background: the calling thread only
+#: generates the C (~40 ms) and keeps running on the VM until the kernel is ready, the
+#: compiler runs on a worker thread. Measured on this 2-vCPU machine, the compiler still
+#: slows the calling thread (the second make demo after an edit: 21.7 s cold, 14.8 s with
+#: the kernels cached, against 17.9 s without background compilation), so it starts only
+#: for a structure that has run about 0.2 s on the VM (several runs): one-off runs (most
+#: tests) never start it.
+JIT_BACKGROUND_WORK = 100_000
+
 #: A run's substeps follow the speed its reference asks for, times this margin (the loop's
 #: own vibration and switching: 2x the reference speed in the paper's loop).
 REFERENCE_SPEED_MARGIN = 10.0
@@ -313,7 +323,8 @@ class ClosedLoop:
         the run's work (samples × substeps) plus what its graph already ran on the VM in
         this process (every loop of its structure: plants and controllers that differ only
         in their numbers) reaches :data:`JIT_MIN_WORK`, or the compiled step is already
-        cached.
+        cached; from :data:`JIT_BACKGROUND_WORK` on it compiles on a worker thread while
+        the runs continue on the VM (the results are the same bits either way).
     parametric : bool
         Plant parameters as inputs of the graph (:func:`~smcdesign.sim.parametric.loop_plant`,
         default ``True``): loops on plants of one structure share one graph (and one C
@@ -557,10 +568,11 @@ class ClosedLoop:
         if parts is None:
             parts = _PARTS.put(key, self._parts(n, self.graph_levels(n)))
         # jit=None compiles once the VM work of this graph in this process (its structure:
-        # every controller and plant of it) plus this run's reaches JIT_MIN_WORK
-        spent = _VM_WORK.get(key, 0.0)
-        kern = load_kernel(key, parts,
-                           only_if_cached=jit is None and spent + work < JIT_MIN_WORK)
+        # every controller and plant of it) plus this run's reaches JIT_MIN_WORK; from
+        # JIT_BACKGROUND_WORK on, it compiles on a worker thread while the VM runs
+        total = _VM_WORK.get(key, 0.0) + work
+        kern = load_kernel(key, parts, only_if_cached=jit is None and total < JIT_MIN_WORK,
+                           background=total >= JIT_BACKGROUND_WORK)
         if kern is not None:
             _KERNELS.put(key, kern)
         return kern

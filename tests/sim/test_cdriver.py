@@ -152,3 +152,28 @@ def test_baked_plant_with_refinement_runs_and_equals_the_vm(cache, tb):
     assert np.max(np.abs(xs[:, 4])) > 1e-9  # the slide moved
     np.testing.assert_array_equal(xs, xs_vm)
     np.testing.assert_array_equal(out, out_vm)
+
+
+def test_jit_none_compiles_in_the_background_after_reuse(cache, tb, monkeypatch):
+    """``jit=None``: a structure's first runs are on the VM; once its VM work reaches
+    JIT_BACKGROUND_WORK its kernel is compiled on the worker thread, later runs use it, and
+    every run gives the same bits (VM and kernel are the same arithmetic)."""
+    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 2_000)
+    closedloop._VM_WORK.clear()
+    # a structure of its own (delay 0), so no other test's kernel is in the private cache
+    ins = dataclasses.replace(tb.instruments, delay=0)
+    ref = Sine(1e-6, 2.0)
+    results, used = [], []
+    for k in range(6):
+        loop = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01 + 0.001 * k), ins)
+        n_sub = loop.run_substeps(ref.evaluate(loop.T * np.arange(200))[1])
+        used.append(closedloop._KERNELS.get(loop._graph_key(n_sub)) is not None)
+        results.append(loop.run(n_steps=200, reference=ref))
+        if k == 1:
+            cdriver.wait_for_background()
+    assert not used[0] and used[-1]  # VM first, the kernel once compiled
+    assert len(list(cache.rglob("smc_kernel_*.so"))) == 1
+    for k, res in enumerate(results):
+        ref_loop = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01 + 0.001 * k), ins,
+                              jit=False)
+        np.testing.assert_array_equal(res.x, ref_loop.run(n_steps=200, reference=ref).x)
