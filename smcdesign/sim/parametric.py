@@ -144,13 +144,13 @@ def _linear_parts(plant: PlantModel) -> tuple[FloatArray, FloatArray, FloatArray
     at two states."""
     nm = plant.n_mech
     if _family(plant) in _LINEAR_FAMILIES:
+        # one call each, the columns evaluated side by side (CasADi maps over them)
         eye = np.eye(nm)
-        a = np.column_stack([np.asarray(plant.f_free(eye[j], 0.0), dtype=float).ravel()
-                             for j in range(nm)])
+        a = np.asarray(plant.f_free(eye, np.zeros((1, nm))), dtype=float).reshape(nm, nm)
         b = np.asarray(plant.f_free(np.zeros(nm), 1.0), dtype=float).ravel()
-        zf = np.zeros(plant.nx - nm)
-        c = np.array([float(np.asarray(plant.h(np.concatenate([eye[j], zf]))).ravel()[0])
-                      for j in range(nm)])
+        xs = np.zeros((plant.nx, nm))
+        xs[:nm] = eye
+        c = np.asarray(plant.h(xs), dtype=float)[0].ravel()
         return a, b, c
     xs = ca.SX.sym("xm", nm)
     us = ca.SX.sym("u")
