@@ -403,11 +403,17 @@ def compose(
         dzf, fr = rhs_at(x[nm:], w, position=xm[drive_position])
     else:
         dzf, fr = fm.rhs(x[nm:], w)
-    dx = ca.vertcat(mech_rhs(xm, u, fr), dzf)
+    # the mechanical part built once on its own symbols (F a symbol too), then placed: in f
+    # with the friction force, in f_free with F = 0 (substitution re-evaluates the same
+    # operations, with CasADi's usual simplifications of a 0 operand)
+    xf = ca.SX.sym("xm", nm)
+    fs = ca.SX.sym("F")
+    dxm = mech_rhs(xf, u, fs)
+    dx = ca.vertcat(ca.substitute([dxm], [xf, fs], [xm, fr])[0], dzf)
     f = ca.Function(f"{name}_f", [x, u], [dx], ["x", "u"], ["dx"])
     h = ca.Function(f"{name}_h", [x], [ca.vertcat(measure(xm), w, fr)], ["x"], ["y"])
-    xf = ca.SX.sym("xm", nm)
-    f_free = ca.Function(f"{name}_free", [xf, u], [mech_rhs(xf, u, 0.0)], ["x", "u"], ["dx"])
+    f_free = ca.Function(f"{name}_free", [xf, u], [ca.substitute(dxm, fs, ca.SX(0.0))],
+                         ["x", "u"], ["dx"])
     return PlantModel(
         name=name, states=states, f=f, h=h, f_free=f_free, friction=fm, mech=mech,
         n_mech=nm, drive_position=int(drive_position), drive_velocity=int(drive_velocity),
