@@ -257,19 +257,41 @@ _VM_WORK: dict[Any, float] = {}
 #: Baked controller steps (those :func:`~smcdesign.sim.lifting.lift` refuses) by the id of
 #: the step function, kept alive beside their entry so the id is not reused.
 _BAKED: dict[int, tuple[ca.Function, Lifted]] = {}
+#: Lifted controller steps also checked at the controller's own rest state, likewise.
+_CHECKED: dict[int, tuple[ca.Function, Lifted]] = {}
 
 
 def _lifted_controller(ctrl: DiscreteController) -> Lifted:
     """The controller's step with its numbers as an input (:func:`~smcdesign.sim.lifting.lift`,
     memoised per step function): controllers that differ only in their numbers share a
-    structure key and so one loop graph. A step that cannot be lifted (a table lookup, say)
-    is used as it is, with no numbers to pass, keyed by its serialization: one graph per
-    controller."""
+    structure key and so one loop graph. The lifted step must also give the controller's
+    bits at its own rest state and near it. A step that cannot be lifted (a table lookup,
+    say) is used as it is, with no numbers to pass, keyed by its serialization: one graph
+    per controller."""
     fn = ctrl.step_function()
     try:
-        return lift(fn)
+        lifted = lift(fn)
     except ValueError:
-        pass
+        lifted = None
+    if lifted is not None:
+        hit = _CHECKED.get(id(fn))
+        if hit is not None and hit[0] is fn:
+            return lifted
+        # lift's own check uses random inputs; here the controller's own rest state and a
+        # small tracking error as well (states where every branch is finite)
+        xc = np.asarray(ctrl.initial_state(1e-7), dtype=float)
+        xc = xc if xc.size else np.zeros(1)
+        ok = True
+        for y, ref in ((1e-7, (1e-7, 0.0, 0.0)), (1.3e-7, (1e-7, 2e-6, -3e-5))):
+            a = fn(xc, y, np.array(ref))
+            b = lifted.function(xc, y, np.array(ref), lifted.values)
+            ok = ok and all(np.array_equal(np.asarray(u, float), np.asarray(v, float),
+                                           equal_nan=True) for u, v in zip(a, b, strict=True))
+        if ok:
+            if len(_CHECKED) > 256:
+                _CHECKED.clear()
+            _CHECKED[id(fn)] = (fn, lifted)
+            return lifted
     hit = _BAKED.get(id(fn))
     if hit is not None and hit[0] is fn:
         return hit[1]

@@ -148,9 +148,9 @@ def _linear_parts(plant: PlantModel) -> tuple[FloatArray, FloatArray, FloatArray
         eye = np.eye(nm)
         a = np.asarray(plant.f_free(eye, np.zeros((1, nm))), dtype=float).reshape(nm, nm)
         b = np.asarray(plant.f_free(np.zeros(nm), 1.0), dtype=float).ravel()
-        xs = np.zeros((plant.nx, nm))
-        xs[:nm] = eye
-        c = np.asarray(plant.h(xs), dtype=float)[0].ravel()
+        cols = np.zeros((plant.nx, nm))
+        cols[:nm] = eye
+        c = np.asarray(plant.h(cols), dtype=float)[0].ravel()
         return a, b, c
     xs = ca.SX.sym("xm", nm)
     us = ca.SX.sym("u")
