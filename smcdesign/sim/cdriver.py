@@ -30,8 +30,11 @@ from __future__ import annotations
 import atexit
 import ctypes
 import hashlib
+import math
+import os
 import queue
 import subprocess
+import tempfile
 import threading
 from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass
@@ -44,7 +47,8 @@ from numpy.typing import NDArray
 
 from smcdesign.sim import compiled
 
-__all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel", "wait_for_background"]
+__all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel", "wait_for_background",
+           "recorded_work", "record_work", "flush_profile", "MAX_CACHED_KERNELS"]
 
 FloatArray = NDArray[np.float64]
 
@@ -241,6 +245,94 @@ def _code_fingerprint() -> str:
     return h.hexdigest()
 
 
+def _digest(key: object) -> str:
+    digest = _HASHES.get(key)
+    if digest is None:  # what determines the source: the caller's key and the code
+        digest = _HASHES[key] = _hash(f"{key!r}|{_code_fingerprint()}")
+    return digest
+
+
+# ---- the usage profile: VM work per kernel across processes ------------------------------
+#: Work (samples × substeps) run on the VM per kernel by earlier processes of this install
+#: (read once per process from ``smc_profile_<digest>`` in the cache folder) and by this one
+#: (added to the file at exit). A study run again starts compiling in the background at
+#: once what earlier runs kept running on the VM; the results are the same bits either way.
+_RECORDED: dict[str, float] = {}
+_ADDED: dict[str, float] = {}
+_FLUSH_REGISTERED: list[bool] = []
+
+
+def _profile_path(digest: str) -> Path:
+    return compiled.cache_dir() / f"smc_profile_{digest}"
+
+
+def _read_profile(path: Path) -> float:
+    try:
+        v = float(path.read_text(encoding="ascii").strip() or 0.0)
+    except (OSError, ValueError):
+        return 0.0
+    return v if math.isfinite(v) and v > 0.0 else 0.0
+
+
+def recorded_work(key: object) -> float:
+    """VM work of ``key``'s kernel recorded by earlier processes plus this one's so far."""
+    if compiled.jit_setting() is False:
+        return 0.0
+    d = _digest(key)
+    if d not in _RECORDED:
+        _RECORDED[d] = _read_profile(_profile_path(d))
+    return _RECORDED[d] + _ADDED.get(d, 0.0)
+
+
+def record_work(key: object, work: float) -> None:
+    """Add ``work`` run on the VM by ``key``'s graph to its profile (written at exit)."""
+    if compiled.jit_setting() is False:
+        return
+    d = _digest(key)
+    _ADDED[d] = _ADDED.get(d, 0.0) + float(work)
+    if not _FLUSH_REGISTERED:
+        _FLUSH_REGISTERED.append(True)
+        atexit.register(flush_profile)
+
+
+def flush_profile() -> None:
+    """Write this process's additions to the profile files (atomically; a concurrent
+    writer's addition may be lost, which only delays a compilation)."""
+    for d, add in list(_ADDED.items()):
+        path = _profile_path(d)
+        try:  # temporary file and rename (no fsync: a lost profile only delays a compile)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            with os.fdopen(fd, "w", encoding="ascii") as fh:
+                fh.write(f"{_read_profile(path) + add:.6g}\n")
+            os.replace(tmp, path)
+        except OSError:
+            continue
+        _RECORDED[d] = _RECORDED.get(d, 0.0) + add
+        del _ADDED[d]
+
+
+#: Most kernels kept in the cache folder: beyond it the least recently used (by the time
+#: stamp a load refreshes) are removed with their profiles, down to three quarters.
+MAX_CACHED_KERNELS = 256
+
+
+def _evict(folder: Path) -> None:
+    try:
+        sos = sorted(folder.glob("smc_kernel_*.so"), key=lambda f: f.stat().st_mtime)
+    except OSError:
+        return
+    if len(sos) <= MAX_CACHED_KERNELS:
+        return
+    for so in sos[: len(sos) - (3 * MAX_CACHED_KERNELS) // 4]:
+        digest = so.stem[len("smc_kernel_"):]
+        for f in (so, folder / f"smc_profile_{digest}"):
+            try:
+                f.unlink()
+            except OSError:
+                pass
+
+
 def _hash(src: str) -> str:
     """Cache key of a kernel determined by ``src``, the flags and CasADi's version."""
     tag = (f"{' '.join(compiled.COMPILE_FLAGS)}|casadi {compiled.CASADI_VERSION}|kernel|"
@@ -322,9 +414,7 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
     compile."""
     if compiled.jit_setting() is False:
         return None
-    digest = _HASHES.get(key)
-    if digest is None:  # what determines the source: the caller's key and the code
-        digest = _HASHES[key] = _hash(f"{key!r}|{_code_fingerprint()}")
+    digest = _digest(key)
     kern = _KERNELS.get(digest)
     if kern is not None:
         return kern
@@ -361,6 +451,12 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
             compiled.fallback_warning(f"{cc} failed: "
                                       f"{str(detail).strip().splitlines()[-1:]}")
             return None
+    if src:  # built here: keep the folder bounded
+        _evict(so.parent)
+    try:
+        os.utime(so)  # recently used (eviction keeps it)
+    except OSError:
+        pass
     try:
         lib = ctypes.CDLL(str(so))
     except OSError:  # a corrupt or foreign object: rebuild once
@@ -394,3 +490,5 @@ def _reset_for_tests() -> None:
     _PENDING.clear()
     _KERNELS.clear()
     _HASHES.clear()
+    _RECORDED.clear()
+    _ADDED.clear()

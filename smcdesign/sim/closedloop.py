@@ -75,7 +75,7 @@ from numpy.typing import ArrayLike, NDArray
 from smcdesign._core.validate import fmt, integer_choice, real
 from smcdesign.controllers.base import DiscreteController
 from smcdesign.plants.base import PlantModel
-from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel
+from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel, record_work, recorded_work
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
 from smcdesign.sim.integrators import (
     MAX_SUBSTEPS,
@@ -345,8 +345,10 @@ class ClosedLoop:
         the run's work (samples × substeps) plus what its graph already ran on the VM in
         this process (every loop of its structure: plants and controllers that differ only
         in their numbers) reaches :data:`JIT_MIN_WORK`, or the compiled step is already
-        cached; from :data:`JIT_BACKGROUND_WORK` on it compiles on a worker thread while
-        the runs continue on the VM (the results are the same bits either way).
+        cached; from :data:`JIT_BACKGROUND_WORK` on (counting the VM work earlier
+        processes recorded for the structure, :func:`~smcdesign.sim.cdriver.recorded_work`)
+        it compiles on a worker thread while the runs continue on the VM (the results are
+        the same bits either way).
     parametric : bool
         Plant parameters as inputs of the graph (:func:`~smcdesign.sim.parametric.loop_plant`,
         default ``True``): loops on plants of one structure share one graph (and one C
@@ -593,8 +595,10 @@ class ClosedLoop:
         # every controller and plant of it) plus this run's reaches JIT_MIN_WORK; from
         # JIT_BACKGROUND_WORK on, it compiles on a worker thread while the VM runs
         total = _VM_WORK.get(key, 0.0) + work
+        background = jit is None and (total >= JIT_BACKGROUND_WORK or recorded_work(key)
+                                      + work >= JIT_BACKGROUND_WORK)
         kern = load_kernel(key, parts, only_if_cached=jit is None and total < JIT_MIN_WORK,
-                           background=total >= JIT_BACKGROUND_WORK)
+                           background=background)
         if kern is not None:
             _KERNELS.put(key, kern)
         return kern
@@ -715,6 +719,8 @@ class ClosedLoop:
         if len(_VM_WORK) > 1024:
             _VM_WORK.clear()
         _VM_WORK[key] = _VM_WORK.get(key, 0.0) + float(n_steps * n_sub)
+        if jit_setting() is not False and (self.jit is not False):
+            record_work(key, float(n_steps * n_sub))
         return _vm_run(step, X0, W, self.graph_parameters(n_sub))
 
     def _result(self, t: FloatArray, ref: FloatArray, Xs: FloatArray, out: FloatArray,

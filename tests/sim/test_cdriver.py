@@ -177,3 +177,55 @@ def test_jit_none_compiles_in_the_background_after_reuse(cache, tb, monkeypatch)
         ref_loop = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01 + 0.001 * k), ins,
                               jit=False)
         np.testing.assert_array_equal(res.x, ref_loop.run(n_steps=200, reference=ref).x)
+
+
+def test_the_usage_profile_carries_vm_work_to_the_next_process(cache, tb, monkeypatch):
+    """VM work is recorded per kernel and written to the cache folder at exit
+    (flush_profile); a later process (memos cleared) that runs the same structure starts
+    its background compile on the first run, and the kernel it then uses gives the VM's
+    bits."""
+    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 1_000)
+    closedloop._VM_WORK.clear()
+    ins = dataclasses.replace(tb.instruments, delay=0, quantization=2e-9)  # own structure
+    ref = Sine(1e-6, 2.0)
+    first = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins)
+    n = 150  # 150 samples x 6 substeps = 900 < 1 000: no compile in this "process"
+    a = first.run(n_steps=n, reference=ref)
+    key = first._graph_key(first.last_substeps)
+    assert cdriver.recorded_work(key) == pytest.approx(n * first.last_substeps)
+    assert not cdriver._PENDING
+    cdriver.flush_profile()
+    assert list(cache.rglob("smc_profile_*"))
+    # a new process: nothing in memory, the profile on disk
+    closedloop._VM_WORK.clear()
+    closedloop._KERNELS.data.clear()
+    cdriver._HASHES.clear()
+    cdriver._RECORDED.clear()
+    second = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.012), ins)
+    second.run(n_steps=n, reference=ref)  # recorded 900 + 900 >= 1 000: compile starts
+    assert cdriver._PENDING
+    cdriver.wait_for_background()
+    b = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins).run(n_steps=n,
+                                                                             reference=ref)
+    assert closedloop._KERNELS.get(key) is not None  # the kernel ran
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_the_kernel_cache_is_bounded(cache, monkeypatch):
+    """Beyond MAX_CACHED_KERNELS shared objects the least recently used are removed (with
+    their profiles) down to three quarters; the most recent stay."""
+    import os
+
+    monkeypatch.setattr(cdriver, "MAX_CACHED_KERNELS", 8)
+    folder = cache / "k"
+    folder.mkdir()
+    for i in range(12):
+        so = folder / f"smc_kernel_{i:04d}.so"
+        so.write_bytes(b"x")
+        (folder / f"smc_profile_{i:04d}").write_text("1\n")
+        os.utime(so, (1_000_000 + i, 1_000_000 + i))
+    cdriver._evict(folder)
+    left = sorted(p.name for p in folder.glob("smc_kernel_*.so"))
+    assert left == [f"smc_kernel_{i:04d}.so" for i in range(6, 12)]
+    assert sorted(p.name for p in folder.glob("smc_profile_*")) == [
+        f"smc_profile_{i:04d}" for i in range(6, 12)]
