@@ -347,6 +347,7 @@ def _hash(src: str) -> str:
 #: written atomically, so an interrupted one leaves nothing half-written).
 MAX_QUEUED = 4
 _PENDING: dict[str, Future[None]] = {}
+_FAILED: set[str] = set()
 _QUEUE: queue.Queue[tuple[Future[None], str, str, Path] | None] = queue.Queue()
 _WORKER: list[threading.Thread] = []
 
@@ -425,7 +426,8 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
             return None
         del _PENDING[digest]
         exc = None if pending.cancelled() else pending.exception()
-        if exc is not None:  # the compiler failed: the VM, with the one warning
+        if exc is not None:  # the compiler failed: the VM, with the one warning, and no
+            _FAILED.add(digest)  # second attempt in this process
             detail = getattr(exc, "stderr", "") or str(exc)
             compiled.fallback_warning(f"background compile failed: "
                                       f"{str(detail).strip().splitlines()[-1:]}")
@@ -433,7 +435,7 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
     src = ""
     if not so.exists():
         if only_if_cached:
-            if background:
+            if background and digest not in _FAILED:
                 cc = compiled.compiler()
                 if cc is not None:  # the source here (CasADi is not thread-safe), cc there
                     _background(digest, cc, kernel_source(parts), so)
@@ -492,3 +494,4 @@ def _reset_for_tests() -> None:
     _HASHES.clear()
     _RECORDED.clear()
     _ADDED.clear()
+    _FAILED.clear()

@@ -229,3 +229,28 @@ def test_the_kernel_cache_is_bounded(cache, monkeypatch):
     assert left == [f"smc_kernel_{i:04d}.so" for i in range(6, 12)]
     assert sorted(p.name for p in folder.glob("smc_profile_*")) == [
         f"smc_profile_{i:04d}" for i in range(6, 12)]
+
+
+def test_a_failing_background_compile_warns_once_and_is_not_retried(cache, tb, monkeypatch):
+    """A compiler that fails in the background: the runs stay on the VM with their numbers,
+    one CompileWarning, and no second compile of that kernel in the process."""
+    import subprocess
+
+    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 500)
+    closedloop._VM_WORK.clear()
+    calls = []
+
+    def failing(cc, src, so):
+        calls.append(so)
+        raise subprocess.CalledProcessError(1, [cc], stderr="cc: fatal error: no space")
+
+    monkeypatch.setattr(compiled, "build_shared", failing)
+    ins = dataclasses.replace(tb.instruments, delay=0, quantization=3e-9)  # own structure
+    ref = Sine(1e-6, 2.0)
+    vm = ClosedLoop(tb.true_plant(), tb.smc(), ins, jit=False).run(n_steps=100, reference=ref)
+    with pytest.warns(compiled.CompileWarning, match="background compile failed"):
+        for _ in range(4):
+            res = ClosedLoop(tb.true_plant(), tb.smc(), ins).run(n_steps=100, reference=ref)
+            cdriver.wait_for_background()
+            np.testing.assert_array_equal(res.x, vm.x)
+    assert len(calls) == 1
