@@ -60,7 +60,6 @@ built.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import numbers
 from collections import OrderedDict
@@ -91,7 +90,7 @@ from smcdesign.sim.integrators import (
     split_parts,
     supported_speed,
 )
-from smcdesign.sim.lifting import Lifted, lift
+from smcdesign.sim.lifting import Lifted, lift_controller
 from smcdesign.sim.parametric import LoopPlant, baked_plant, loop_plant, oscillatory_rate
 from smcdesign.sim.references import check_sampling, is_immutable
 from smcdesign.sim.results import (
@@ -252,61 +251,6 @@ _REF_MEMO: dict[int, tuple[Any, ...]] = {}
 #: Work (samples × substeps) each graph has run on the VM in this process (ski rental: once
 #: the VM has cost what the compiler would, compile).
 _VM_WORK: dict[Any, float] = {}
-
-
-#: Baked controller steps (those :func:`~smcdesign.sim.lifting.lift` refuses) by the id of
-#: the step function, kept alive beside their entry so the id is not reused.
-_BAKED: dict[int, tuple[ca.Function, Lifted]] = {}
-#: Lifted controller steps also checked at the controller's own rest state, likewise.
-_CHECKED: dict[int, tuple[ca.Function, Lifted]] = {}
-
-
-def _lifted_controller(ctrl: DiscreteController) -> Lifted:
-    """The controller's step with its numbers as an input (:func:`~smcdesign.sim.lifting.lift`,
-    memoised per step function): controllers that differ only in their numbers share a
-    structure key and so one loop graph. The lifted step must also give the controller's
-    bits at its own rest state and near it. A step that cannot be lifted (a table lookup,
-    say) is used as it is, with no numbers to pass, keyed by its serialization: one graph
-    per controller."""
-    fn = ctrl.step_function()
-    try:
-        lifted = lift(fn)
-    except ValueError:
-        lifted = None
-    if lifted is not None:
-        hit = _CHECKED.get(id(fn))
-        if hit is not None and hit[0] is fn:
-            return lifted
-        # lift's own check uses random inputs; here the controller's own rest state and a
-        # small tracking error as well (states where every branch is finite)
-        xc = np.asarray(ctrl.initial_state(1e-7), dtype=float)
-        xc = xc if xc.size else np.zeros(1)
-        ok = True
-        for y, ref in ((1e-7, (1e-7, 0.0, 0.0)), (1.3e-7, (1e-7, 2e-6, -3e-5))):
-            a = fn(xc, y, np.array(ref))
-            b = lifted.function(xc, y, np.array(ref), lifted.values)
-            ok = ok and all(np.array_equal(np.asarray(u, float), np.asarray(v, float),
-                                           equal_nan=True) for u, v in zip(a, b, strict=True))
-        if ok:
-            if len(_CHECKED) > 256:
-                _CHECKED.clear()
-            _CHECKED[id(fn)] = (fn, lifted)
-            return lifted
-    hit = _BAKED.get(id(fn))
-    if hit is not None and hit[0] is fn:
-        return hit[1]
-    ins = [ca.SX.sym(fn.name_in(j), fn.sparsity_in(j)) for j in range(fn.n_in())]
-    c = ca.SX.sym("c", 0)
-    res = fn(*ins)
-    wrapped = ca.Function(f"{fn.name()}_baked", [*ins, c],
-                          list(res) if isinstance(res, (list, tuple)) else [res],
-                          [*fn.name_in(), "c"], fn.name_out())
-    key = "baked:" + hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
-    out = Lifted(key=key, function=wrapped, values=np.zeros(0))
-    if len(_BAKED) > 256:
-        _BAKED.clear()
-    _BAKED[id(fn)] = (fn, out)
-    return out
 
 
 def graph_stats() -> dict[str, int]:
@@ -475,7 +419,7 @@ class ClosedLoop:
     def _ctrl(self) -> Lifted:
         """The controller's step with its numbers as inputs (memoised per loop)."""
         if self._lifted is None:
-            self._lifted = _lifted_controller(self.controller)
+            self._lifted = lift_controller(self.controller)
         return self._lifted
 
     def _graph_key(self, n: int) -> tuple[Any, ...]:

@@ -26,12 +26,13 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Lifted", "lift"]
+__all__ = ["Lifted", "lift", "lift_controller"]
 
 FloatArray = NDArray[np.float64]
 
@@ -226,4 +227,60 @@ def lift(fn: ca.Function) -> Lifted:
     if len(_BY_FN) >= _MAX_MEMO:
         _BY_FN.clear()
     _BY_FN[id(fn)] = (fn, out)
+    return out
+
+
+#: Baked controller steps (those :func:`lift` refuses) by the id of
+#: the step function, kept alive beside their entry so the id is not reused.
+_BAKED: dict[int, tuple[ca.Function, Lifted]] = {}
+#: Lifted controller steps also checked at the controller's own rest state, likewise.
+_CHECKED: dict[int, tuple[ca.Function, Lifted]] = {}
+
+
+def lift_controller(ctrl: Any) -> Lifted:
+    """A controller's step (``ctrl.step_function()``, a
+    :class:`~smcdesign.controllers.base.DiscreteController`) with its numbers as an input
+    (:func:`lift`, memoised per step function): controllers that differ only in their
+    numbers share a structure key and so one loop graph. The lifted step must also give
+    the controller's bits at its own rest state and near it. A step that cannot be lifted
+    (a table lookup, say) is used as it is, with no numbers to pass, keyed by its
+    serialization: one graph per controller."""
+    fn = ctrl.step_function()
+    try:
+        lifted = lift(fn)
+    except ValueError:
+        lifted = None
+    if lifted is not None:
+        hit = _CHECKED.get(id(fn))
+        if hit is not None and hit[0] is fn:
+            return lifted
+        # lift's own check uses random inputs; here the controller's own rest state and a
+        # small tracking error as well (states where every branch is finite)
+        xc = np.asarray(ctrl.initial_state(1e-7), dtype=float)
+        xc = xc if xc.size else np.zeros(1)
+        ok = True
+        for y, ref in ((1e-7, (1e-7, 0.0, 0.0)), (1.3e-7, (1e-7, 2e-6, -3e-5))):
+            a = fn(xc, y, np.array(ref))
+            b = lifted.function(xc, y, np.array(ref), lifted.values)
+            ok = ok and all(np.array_equal(np.asarray(u, float), np.asarray(v, float),
+                                           equal_nan=True) for u, v in zip(a, b, strict=True))
+        if ok:
+            if len(_CHECKED) > 256:
+                _CHECKED.clear()
+            _CHECKED[id(fn)] = (fn, lifted)
+            return lifted
+    hit = _BAKED.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    ins = [ca.SX.sym(fn.name_in(j), fn.sparsity_in(j)) for j in range(fn.n_in())]
+    c = ca.SX.sym("c", 0)
+    res = fn(*ins)
+    wrapped = ca.Function(f"{fn.name()}_baked", [*ins, c],
+                          list(res) if isinstance(res, (list, tuple)) else [res],
+                          [*fn.name_in(), "c"], fn.name_out())
+    key = "baked:" + hashlib.sha256(fn.serialize().encode()).hexdigest()[:24]
+    out = Lifted(key=key, function=wrapped, values=np.zeros(0))
+    if len(_BAKED) > 256:
+        _BAKED.clear()
+    _BAKED[id(fn)] = (fn, out)
     return out
