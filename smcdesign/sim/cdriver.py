@@ -300,6 +300,7 @@ def flush_profile() -> None:
     writer's addition may be lost, which only delays a compilation)."""
     for d, add in list(_ADDED.items()):
         path = _profile_path(d)
+        tmp = ""
         try:  # temporary file and rename (no fsync: a lost profile only delays a compile)
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -307,6 +308,8 @@ def flush_profile() -> None:
                 fh.write(f"{_read_profile(path) + add:.6g}\n")
             os.replace(tmp, path)
         except OSError:
+            if tmp:
+                Path(tmp).unlink(missing_ok=True)
             continue
         _RECORDED[d] = _RECORDED.get(d, 0.0) + add
         del _ADDED[d]
@@ -318,19 +321,29 @@ MAX_CACHED_KERNELS = 256
 
 
 def _evict(folder: Path) -> None:
-    try:
-        sos = sorted(folder.glob("smc_kernel_*.so"), key=lambda f: f.stat().st_mtime)
-    except OSError:
-        return
-    if len(sos) <= MAX_CACHED_KERNELS:
-        return
-    for so in sos[: len(sos) - (3 * MAX_CACHED_KERNELS) // 4]:
-        digest = so.stem[len("smc_kernel_"):]
-        for f in (so, folder / f"smc_profile_{digest}"):
-            try:
-                f.unlink()
-            except OSError:
-                pass
+    """Keep the folder bounded: at most :data:`MAX_CACHED_KERNELS` kernels and four times
+    as many profiles (those of structures that never compiled too), least recent first."""
+    def by_age(pattern: str) -> list[Path]:
+        try:
+            return sorted(folder.glob(pattern), key=lambda f: f.stat().st_mtime)
+        except OSError:
+            return []
+
+    def unlink(f: Path) -> None:
+        try:
+            f.unlink()
+        except OSError:
+            pass
+
+    sos = by_age("smc_kernel_*.so")
+    if len(sos) > MAX_CACHED_KERNELS:
+        for so in sos[: len(sos) - (3 * MAX_CACHED_KERNELS) // 4]:
+            unlink(so)
+            unlink(folder / f"smc_profile_{so.stem[len('smc_kernel_'):]}")
+    profiles = by_age("smc_profile_*")
+    if len(profiles) > 4 * MAX_CACHED_KERNELS:
+        for f in profiles[: len(profiles) - 3 * MAX_CACHED_KERNELS]:
+            unlink(f)
 
 
 def _hash(src: str) -> str:

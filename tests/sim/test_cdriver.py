@@ -229,6 +229,14 @@ def test_the_kernel_cache_is_bounded(cache, monkeypatch):
     assert left == [f"smc_kernel_{i:04d}.so" for i in range(6, 12)]
     assert sorted(p.name for p in folder.glob("smc_profile_*")) == [
         f"smc_profile_{i:04d}" for i in range(6, 12)]
+    # profiles of structures that never compiled are bounded too (4x, down to 3x)
+    for i in range(40):
+        f = folder / f"smc_profile_x{i:03d}"
+        f.write_text("1\n")
+        os.utime(f, (2_000_000 + i, 2_000_000 + i))
+    cdriver._evict(folder)
+    left = sorted(p.name for p in folder.glob("smc_profile_*"))
+    assert len(left) == 24 and left[-1] == "smc_profile_x039"
 
 
 def test_a_failing_background_compile_warns_once_and_is_not_retried(cache, tb, monkeypatch):
