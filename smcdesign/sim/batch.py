@@ -314,7 +314,7 @@ def run_batch(
     jit : bool, optional
         Compile the loop step to C. Default: when the rig's plant has a parametric form
         (one graph for all draws) and the batch's work, draws × samples × substeps, is at
-        least :data:`~smcdesign.sim.closedloop.JIT_MIN_WORK`; otherwise per run as
+        least :data:`~smcdesign.sim.loopgraph.JIT_MIN_WORK`; otherwise per run as
         :class:`~smcdesign.sim.closedloop.ClosedLoop` decides.
 
     Returns
@@ -324,8 +324,9 @@ def run_batch(
         :class:`~smcdesign.errors.NonFiniteStateError`, an invalid parameter set) is a row
         with ``finite = False``, NaN metrics and its error message.
     """
-    from smcdesign.sim.closedloop import JIT_MIN_WORK, ClosedLoop
+    from smcdesign.sim.closedloop import ClosedLoop
     from smcdesign.sim.integrators import default_substeps
+    from smcdesign.sim.loopgraph import JIT_MIN_WORK
     from smcdesign.sim.parametric import loop_plant
 
     draws = list(draws)

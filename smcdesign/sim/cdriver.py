@@ -126,8 +126,8 @@ static int smc_fine(int lv, const casadi_real* x0, const casadi_real* up, casadi
 
 @dataclass(frozen=True, eq=False)
 class LoopParts:
-    """The pieces of a loop step, as :meth:`ClosedLoop._parts
-    <smcdesign.sim.closedloop.ClosedLoop._parts>` builds them.
+    """The pieces of a loop step, as :meth:`LoopGraph._parts
+    <smcdesign.sim.loopgraph.LoopGraph._parts>` builds them.
 
     Attributes
     ----------

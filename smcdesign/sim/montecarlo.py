@@ -439,10 +439,10 @@ def _client(scheduler: Any, distributed: Any) -> tuple[Any, list[Any]]:
 def _jit_policy(config: Any, runs: int) -> bool | None:
     """Compile the loop step (``True``) when one graph serves every run (the rig's plant has a
     parametric form, :func:`~smcdesign.sim.parametric.loop_plant`) and the Monte Carlo's work
-    repays the compiler (:data:`~smcdesign.sim.closedloop.JIT_MIN_WORK`); else ``None``:
+    repays the compiler (:data:`~smcdesign.sim.loopgraph.JIT_MIN_WORK`); else ``None``:
     each run as :class:`~smcdesign.sim.ClosedLoop` decides."""
-    from smcdesign.sim.closedloop import JIT_MIN_WORK
     from smcdesign.sim.integrators import default_substeps
+    from smcdesign.sim.loopgraph import JIT_MIN_WORK
     from smcdesign.sim.parametric import loop_plant
 
     T = config.sample_time

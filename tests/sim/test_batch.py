@@ -20,7 +20,7 @@ from smcdesign.config import load_config
 from smcdesign.errors import ModelError
 from smcdesign.friction import LuGre, LuGreParams
 from smcdesign.rig.testbed import Rig
-from smcdesign.sim import closedloop
+from smcdesign.sim import closedloop, loopgraph
 from smcdesign.sim.batch import METRICS, Draw, run_batch, run_metrics
 
 DURATION = 0.05  # s: 250 samples, enough for the loop to track and to switch
@@ -219,7 +219,7 @@ def test_bundled_rig_draws_build_one_graph(config, controller):
     loops = [closedloop.ClosedLoop(d.plant(config.plant), controller,
                                    Rig(config).instruments) for d in draws]
     assert len({lp.levels for lp in loops}) > 1  # their own caps differ: an input, not a key
-    closedloop._GRAPHS.data.clear()
+    loopgraph._GRAPHS.data.clear()
     before = closedloop.graph_stats()["built"]
     res = run_batch(config, draws, duration=DURATION, controller=controller, jit=False)
     assert res.n_failed == 0

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from smcdesign.rig import testbed as tbmod
-from smcdesign.sim import ClosedLoop, cdriver, closedloop, compiled
+from smcdesign.sim import ClosedLoop, cdriver, compiled, loopgraph
 from smcdesign.sim.compiled import evaluate
 from smcdesign.sim.integrators import _split_substep, rk4_step
 from smcdesign.sim.references import Sine, Step
@@ -22,12 +22,12 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("SMCDESIGN_CACHE_DIR", str(tmp_path))
     monkeypatch.delenv("SMCDESIGN_JIT", raising=False)
     monkeypatch.delenv("SMCDESIGN_CC", raising=False)
-    for memo in (closedloop._KERNELS, closedloop._COMPILED):
+    for memo in (loopgraph._KERNELS, loopgraph._COMPILED):
         memo.data.clear()
     compiled._reset_for_tests()
     cdriver._reset_for_tests()
     yield tmp_path
-    for memo in (closedloop._KERNELS, closedloop._COMPILED):
+    for memo in (loopgraph._KERNELS, loopgraph._COMPILED):
         memo.data.clear()
     compiled._reset_for_tests()
     cdriver._reset_for_tests()
@@ -79,7 +79,7 @@ def test_runs_use_the_kernel_and_without_a_compiler_the_vm(cache, tb, monkeypatc
     loop = ClosedLoop(tb.true_plant(), tb.smc(), tb.instruments, jit=True)
     ref = Sine(1e-6, 2.0)
     a = loop.run(n_steps=200, reference=ref)
-    closedloop._KERNELS.data.clear()
+    loopgraph._KERNELS.data.clear()
     cdriver._KERNELS.clear()  # a "new process" that still knows the source's hash
     b = loop.run(n_steps=200, reference=ref)
     assert len(calls) == 1 and len(list(cache.rglob("smc_kernel_*.so"))) == 1
@@ -90,7 +90,7 @@ def test_runs_use_the_kernel_and_without_a_compiler_the_vm(cache, tb, monkeypatc
     assert short.kernel(work=1.0) is None
     short.run(n_steps=50, reference=ref)
     assert len(calls) == 1
-    closedloop._KERNELS.data.clear()
+    loopgraph._KERNELS.data.clear()
     cdriver._reset_for_tests()
     monkeypatch.setenv("SMCDESIGN_CC", "/nonexistent/cc")
     monkeypatch.setenv("SMCDESIGN_CACHE_DIR", str(cache / "empty"))
@@ -158,8 +158,8 @@ def test_jit_none_compiles_in_the_background_after_reuse(cache, tb, monkeypatch)
     """``jit=None``: a structure's first runs are on the VM; once its VM work reaches
     JIT_BACKGROUND_WORK its kernel is compiled on the worker thread, later runs use it, and
     every run gives the same bits (VM and kernel are the same arithmetic)."""
-    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 2_000)
-    closedloop._VM_WORK.clear()
+    monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 2_000)
+    loopgraph._VM_WORK.clear()
     # a structure of its own (delay 0), so no other test's kernel is in the private cache
     ins = dataclasses.replace(tb.instruments, delay=0)
     ref = Sine(1e-6, 2.0)
@@ -167,7 +167,7 @@ def test_jit_none_compiles_in_the_background_after_reuse(cache, tb, monkeypatch)
     for k in range(6):
         loop = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01 + 0.001 * k), ins)
         n_sub = loop.run_substeps(ref.evaluate(loop.T * np.arange(200))[1])
-        used.append(closedloop._KERNELS.get(loop._graph_key(n_sub)) is not None)
+        used.append(loopgraph._KERNELS.get(loop._graph_key(n_sub)) is not None)
         results.append(loop.run(n_steps=200, reference=ref))
         if k == 1:
             cdriver.wait_for_background()
@@ -184,8 +184,8 @@ def test_the_usage_profile_carries_vm_work_to_the_next_process(cache, tb, monkey
     (flush_profile); a later process (memos cleared) that runs the same structure starts
     its background compile on the first run, and the kernel it then uses gives the VM's
     bits."""
-    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 1_000)
-    closedloop._VM_WORK.clear()
+    monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 1_000)
+    loopgraph._VM_WORK.clear()
     ins = dataclasses.replace(tb.instruments, delay=0, quantization=2e-9)  # own structure
     ref = Sine(1e-6, 2.0)
     first = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins)
@@ -197,8 +197,8 @@ def test_the_usage_profile_carries_vm_work_to_the_next_process(cache, tb, monkey
     cdriver.flush_profile()
     assert list(cache.rglob("smc_profile_*"))
     # a new process: nothing in memory, the profile on disk
-    closedloop._VM_WORK.clear()
-    closedloop._KERNELS.data.clear()
+    loopgraph._VM_WORK.clear()
+    loopgraph._KERNELS.data.clear()
     cdriver._HASHES.clear()
     cdriver._RECORDED.clear()
     second = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.012), ins)
@@ -207,7 +207,7 @@ def test_the_usage_profile_carries_vm_work_to_the_next_process(cache, tb, monkey
     cdriver.wait_for_background()
     b = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins).run(n_steps=n,
                                                                              reference=ref)
-    assert closedloop._KERNELS.get(key) is not None  # the kernel ran
+    assert loopgraph._KERNELS.get(key) is not None  # the kernel ran
     np.testing.assert_array_equal(a.x, b.x)
 
 
@@ -244,8 +244,8 @@ def test_a_failing_background_compile_warns_once_and_is_not_retried(cache, tb, m
     one CompileWarning, and no second compile of that kernel in the process."""
     import subprocess
 
-    monkeypatch.setattr(closedloop, "JIT_BACKGROUND_WORK", 500)
-    closedloop._VM_WORK.clear()
+    monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 500)
+    loopgraph._VM_WORK.clear()
     calls = []
 
     def failing(cc, src, so):

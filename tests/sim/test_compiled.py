@@ -108,10 +108,10 @@ def test_compiled_loop_equals_the_vm_loop(cache, two_mass):
     which could flip a quantization count only by landing within 1e-12 of a rounding
     boundary)."""
     from smcdesign.rig import Testbed
-    from smcdesign.sim import cdriver, closedloop
+    from smcdesign.sim import cdriver, loopgraph
 
-    closedloop._COMPILED.data.clear()  # compile into this test's cache folder
-    closedloop._KERNELS.data.clear()
+    loopgraph._COMPILED.data.clear()  # compile into this test's cache folder
+    loopgraph._KERNELS.data.clear()
     cdriver._reset_for_tests()
     tb = Testbed.load()
     ctrl = tb.smc()

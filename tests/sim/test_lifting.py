@@ -12,7 +12,7 @@ import pytest
 
 from smcdesign.rig import testbed as tbmod
 from smcdesign.rig.drive_controllers import CommandSchedule
-from smcdesign.sim import ClosedLoop, closedloop, lifting
+from smcdesign.sim import ClosedLoop, closedloop, lifting, loopgraph
 from smcdesign.sim.references import Sine
 
 
@@ -125,7 +125,7 @@ def test_vm_chunks_equal_one_mapaccum(tb, monkeypatch):
     chunk."""
     from smcdesign.sim.compiled import evaluate
 
-    monkeypatch.setattr(closedloop, "VM_CHUNK", 128)
+    monkeypatch.setattr(loopgraph, "VM_CHUNK", 128)
     loop = ClosedLoop(tb.true_plant(), tb.smc(), tb.instruments, jit=False)
     n_sub = loop.substeps
     n = 300  # two full chunks and a padded one
@@ -136,7 +136,7 @@ def test_vm_chunks_equal_one_mapaccum(tb, monkeypatch):
                          [0.0]])
     P = loop.graph_parameters(n_sub)
     step = loop.step_function(n_sub)
-    xs, out = closedloop._vm_run(step, X0, W, P)
+    xs, out = loopgraph._vm_run(step, X0, W, P)
     Xf, out1 = evaluate(step.mapaccum("whole", n), X0, W, P)
     np.testing.assert_array_equal(xs, np.vstack([X0[None, :], np.asarray(Xf).T]))
     np.testing.assert_array_equal(out, out1)
