@@ -72,12 +72,14 @@ def _remove_stale_temporaries(target: Path, min_age_s: float = 60.0) -> None:
             pass
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *,
+                       durable: bool = True) -> Path:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + ``os.replace``).
 
     A failure leaves any existing file untouched and no partial file behind. The file gets
     the permissions a plain ``open(path, "w")`` would give (0666 minus the umask: 0644 under
-    the usual 022), not the 0600 of the temporary file.
+    the usual 022), not the 0600 of the temporary file. ``durable=False`` skips the fsync
+    (for caches, where a write lost to a crash costs only a recomputation).
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -87,7 +89,8 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                os.fsync(fh.fileno())
         os.replace(tmp, target)
         _remove_stale_temporaries(target)
     except BaseException:
@@ -99,9 +102,10 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     return target
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write UTF-8 ``text`` to ``path`` atomically."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path: str | os.PathLike[str], text: str, *,
+                      durable: bool = True) -> Path:
+    """Write UTF-8 ``text`` to ``path`` atomically (:func:`atomic_write_bytes`)."""
+    return atomic_write_bytes(path, text.encode("utf-8"), durable=durable)
 
 
 def atomic_write_csv(

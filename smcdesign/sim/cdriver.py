@@ -34,7 +34,6 @@ import math
 import os
 import queue
 import subprocess
-import tempfile
 import threading
 from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass
@@ -45,10 +44,11 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from smcdesign._core.io import atomic_write_text
 from smcdesign.sim import compiled
 
 __all__ = ["LoopKernel", "LoopParts", "kernel_source", "load_kernel", "wait_for_background",
-           "recorded_work", "record_work", "flush_profile", "MAX_CACHED_KERNELS"]
+           "vm_work", "recorded_work", "record_work", "flush_profile", "MAX_CACHED_KERNELS"]
 
 FloatArray = NDArray[np.float64]
 
@@ -255,8 +255,9 @@ def _digest(key: object) -> str:
 # ---- the usage profile: VM work per kernel across processes ------------------------------
 #: Work (samples × substeps) run on the VM per kernel by earlier processes of this install
 #: (read once per process from ``smc_profile_<digest>`` in the cache folder) and by this one
-#: (added to the file at exit). A study run again starts compiling in the background at
-#: once what earlier runs kept running on the VM; the results are the same bits either way.
+#: (the one count of it the JIT policy reads, added to the file at exit). A study run again
+#: starts compiling in the background at once what earlier runs kept running on the VM;
+#: the results are the same bits either way.
 _RECORDED: dict[str, float] = {}
 _ADDED: dict[str, float] = {}
 _FLUSH_REGISTERED: list[bool] = []
@@ -274,18 +275,22 @@ def _read_profile(path: Path) -> float:
     return v if math.isfinite(v) and v > 0.0 else 0.0
 
 
+def vm_work(key: object) -> float:
+    """VM work of ``key``'s graph in this process (:func:`record_work`)."""
+    return _ADDED.get(_digest(key), 0.0)
+
+
 def recorded_work(key: object) -> float:
-    """VM work of ``key``'s kernel recorded by earlier processes plus this one's so far."""
-    if compiled.jit_setting() is False:
-        return 0.0
+    """VM work of ``key``'s graph recorded by earlier processes (its profile file)."""
     d = _digest(key)
     if d not in _RECORDED:
         _RECORDED[d] = _read_profile(_profile_path(d))
-    return _RECORDED[d] + _ADDED.get(d, 0.0)
+    return _RECORDED[d]
 
 
 def record_work(key: object, work: float) -> None:
-    """Add ``work`` run on the VM by ``key``'s graph to its profile (written at exit)."""
+    """Add ``work`` run on the VM by ``key``'s graph to this process's count (written to its
+    profile at exit); nothing with compilation off (``SMCDESIGN_JIT=0``)."""
     if compiled.jit_setting() is False:
         return
     d = _digest(key)
@@ -300,16 +305,9 @@ def flush_profile() -> None:
     writer's addition may be lost, which only delays a compilation)."""
     for d, add in list(_ADDED.items()):
         path = _profile_path(d)
-        tmp = ""
-        try:  # temporary file and rename (no fsync: a lost profile only delays a compile)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-            with os.fdopen(fd, "w", encoding="ascii") as fh:
-                fh.write(f"{_read_profile(path) + add:.6g}\n")
-            os.replace(tmp, path)
+        try:  # no fsync: a lost profile only delays a compile
+            atomic_write_text(path, f"{_read_profile(path) + add:.6g}\n", durable=False)
         except OSError:
-            if tmp:
-                Path(tmp).unlink(missing_ok=True)
             continue
         _RECORDED[d] = _RECORDED.get(d, 0.0) + add
         del _ADDED[d]
@@ -441,9 +439,8 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
         exc = None if pending.cancelled() else pending.exception()
         if exc is not None:  # the compiler failed: the VM, with the one warning, and no
             _FAILED.add(digest)  # second attempt in this process
-            detail = getattr(exc, "stderr", "") or str(exc)
             compiled.fallback_warning(f"background compile failed: "
-                                      f"{str(detail).strip().splitlines()[-1:]}")
+                                      f"{compiled.compiler_error(exc)}")
             return None
     src = ""
     if not so.exists():
@@ -456,15 +453,12 @@ def load_kernel(key: object, parts: LoopParts, *, only_if_cached: bool = False,
         src = kernel_source(parts)
         cc = compiled.compiler()
         if cc is None:
-            compiled.fallback_warning("no C compiler 'cc' on PATH (SMCDESIGN_CC names "
-                                      "another)")
+            compiled.fallback_warning(compiled.NO_COMPILER)
             return None
         try:
             compiled.build_shared(cc, src, so)
         except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", "") or str(exc)
-            compiled.fallback_warning(f"{cc} failed: "
-                                      f"{str(detail).strip().splitlines()[-1:]}")
+            compiled.fallback_warning(f"{cc} failed: {compiled.compiler_error(exc)}")
             return None
     if src:  # built here: keep the folder bounded
         _evict(so.parent)

@@ -44,6 +44,8 @@ __all__ = [
     "cache_info",
     "COMPILE_FLAGS",
     "evaluate",
+    "compiler_error",
+    "NO_COMPILER",
 ]
 
 #: Flags of the C compiler (``-O2``: ``-O3`` and ``-O1`` measured within 3 % of it on the
@@ -109,6 +111,16 @@ def fallback_warning(why: str) -> None:
     _fallback(None, why)  # type: ignore[arg-type]
 
 
+#: The warning's reason when no compiler is found.
+NO_COMPILER = "no C compiler 'cc' on PATH (SMCDESIGN_CC names another)"
+
+
+def compiler_error(exc: BaseException) -> str:
+    """The last line of a failed compile's stderr (or of the error), for the warning."""
+    detail = getattr(exc, "stderr", "") or str(exc)
+    return str(str(detail).strip().splitlines()[-1:])
+
+
 def build_shared(cc: str, src: str, so: Path) -> None:
     """Compile the C source ``src`` into the shared object ``so`` with
     :data:`COMPILE_FLAGS`, atomically (temporary files in the same folder)."""
@@ -167,12 +179,11 @@ def compile_function(fn: ca.Function, *, only_if_cached: bool = False) -> ca.Fun
         if only_if_cached:
             return fn
         if cc is None:
-            return _fallback(fn, "no C compiler 'cc' on PATH (SMCDESIGN_CC names another)")
+            return _fallback(fn, NO_COMPILER)
         try:
             _build(cc, src, so)
         except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", "") or str(exc)
-            return _fallback(fn, f"{cc} failed: {str(detail).strip().splitlines()[-1:]}")
+            return _fallback(fn, f"{cc} failed: {compiler_error(exc)}")
     try:
         ext = ca.external(fn.name(), str(so))
     except RuntimeError as exc:  # a corrupt or foreign object: rebuild once

@@ -288,14 +288,13 @@ def supported_speed(model: PlantModel, T: float, substeps: int) -> float:
     # both directions in one evaluation of the rate: [+grid, -grid]
     bad = (h * sliding_bristle_rate(model, np.concatenate([grid, -grid]))
            > _SLIDE_HLAMBDA).reshape(2, m)
-    fines, signs, los = [], [], []
+    fines, los = [], []
     for row, sign in zip(bad, (1.0, -1.0), strict=True):
         if not np.any(row):
             continue
         k = int(np.argmax(row))
         lo = 0.0 if k == 0 else float(grid[k - 1])
         fines.append(sign * np.linspace(lo, float(grid[k]), 2001))
-        signs.append(sign)
         los.append(lo)
     if not fines:
         return math.inf

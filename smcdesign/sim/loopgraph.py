@@ -32,7 +32,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from smcdesign.sim.cdriver import LoopKernel, LoopParts, load_kernel, record_work, recorded_work
+from smcdesign.sim.cdriver import (
+    LoopKernel,
+    LoopParts,
+    load_kernel,
+    record_work,
+    recorded_work,
+    vm_work,
+)
 from smcdesign.sim.compiled import compile_function, evaluate, jit_setting
 from smcdesign.sim.integrators import (
     _cached_step,
@@ -126,9 +133,6 @@ _COMPILED = _LRU(64)
 #: The parts of each graph (:meth:`LoopGraph._parts`) and their loaded C run kernels.
 _PARTS = _LRU(64)
 _KERNELS = _LRU(64)
-#: Work (samples × substeps) each graph has run on the VM in this process (ski rental: once
-#: the VM has cost what the compiler would, compile).
-_VM_WORK: dict[Any, float] = {}
 
 
 def graph_stats() -> dict[str, int]:
@@ -294,9 +298,9 @@ class LoopGraph:
         # jit=None compiles once the VM work of this graph in this process (its structure:
         # every controller and plant of it) plus this run's reaches JIT_MIN_WORK; from
         # JIT_BACKGROUND_WORK on, it compiles on a worker thread while the VM runs
-        total = _VM_WORK.get(key, 0.0) + work
+        total = vm_work(key) + work
         background = jit is None and (total >= JIT_BACKGROUND_WORK or recorded_work(key)
-                                      + work >= JIT_BACKGROUND_WORK)
+                                      + total >= JIT_BACKGROUND_WORK)
         kern = load_kernel(key, parts, only_if_cached=jit is None and total < JIT_MIN_WORK,
                            background=background)
         if kern is not None:
@@ -312,10 +316,6 @@ class LoopGraph:
             return kern.run(X0, W, self.graph_parameters(n_sub))
         step = self.step_function(n_sub)  # the VM: no compiler, jit off or not cached yet
         key = self._graph_key(n_sub)
-        if len(_VM_WORK) > 1024:
-            _VM_WORK.clear()
-        _VM_WORK[key] = _VM_WORK.get(key, 0.0) + float(n_steps * n_sub)
-        if jit_setting() is not False and (self.jit is not False):
-            record_work(key, float(n_steps * n_sub))
+        record_work(key, float(n_steps * n_sub))
         return _vm_run(step, X0, W, self.graph_parameters(n_sub))
 

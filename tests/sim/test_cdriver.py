@@ -159,7 +159,6 @@ def test_jit_none_compiles_in_the_background_after_reuse(cache, tb, monkeypatch)
     JIT_BACKGROUND_WORK its kernel is compiled on the worker thread, later runs use it, and
     every run gives the same bits (VM and kernel are the same arithmetic)."""
     monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 2_000)
-    loopgraph._VM_WORK.clear()
     # a structure of its own (delay 0), so no other test's kernel is in the private cache
     ins = dataclasses.replace(tb.instruments, delay=0)
     ref = Sine(1e-6, 2.0)
@@ -185,24 +184,23 @@ def test_the_usage_profile_carries_vm_work_to_the_next_process(cache, tb, monkey
     its background compile on the first run, and the kernel it then uses gives the VM's
     bits."""
     monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 1_000)
-    loopgraph._VM_WORK.clear()
     ins = dataclasses.replace(tb.instruments, delay=0, quantization=2e-9)  # own structure
     ref = Sine(1e-6, 2.0)
     first = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins)
     n = 150  # 150 samples x 6 substeps = 900 < 1 000: no compile in this "process"
     a = first.run(n_steps=n, reference=ref)
     key = first._graph_key(first.last_substeps)
-    assert cdriver.recorded_work(key) == pytest.approx(n * first.last_substeps)
+    assert cdriver.vm_work(key) == pytest.approx(n * first.last_substeps)
     assert not cdriver._PENDING
     cdriver.flush_profile()
     assert list(cache.rglob("smc_profile_*"))
     # a new process: nothing in memory, the profile on disk
-    loopgraph._VM_WORK.clear()
     loopgraph._KERNELS.data.clear()
     cdriver._HASHES.clear()
     cdriver._RECORDED.clear()
     second = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.012), ins)
     second.run(n_steps=n, reference=ref)  # recorded 900 + 900 >= 1 000: compile starts
+    assert cdriver.recorded_work(key) == pytest.approx(n * first.last_substeps)
     assert cdriver._PENDING
     cdriver.wait_for_background()
     b = ClosedLoop(tb.true_plant(), tb.smc(gain="fixed", K=0.01), ins).run(n_steps=n,
@@ -245,7 +243,6 @@ def test_a_failing_background_compile_warns_once_and_is_not_retried(cache, tb, m
     import subprocess
 
     monkeypatch.setattr(loopgraph, "JIT_BACKGROUND_WORK", 500)
-    loopgraph._VM_WORK.clear()
     calls = []
 
     def failing(cc, src, so):
