@@ -45,6 +45,14 @@ def _vm_run(loop: ClosedLoop, n_sub: int, X0, W):
     return np.vstack([X0[None, :], Xf.T]), out
 
 
+def _kernel_and_vm(loop: ClosedLoop, kern, n_sub: int, W):
+    """The run from rest by the kernel and by the VM: ``(xs, out, xs_vm, out_vm)``."""
+    X0 = np.concatenate([loop.plant.initial_state(), loop.controller.initial_state(0.0),
+                         [0.0]])
+    xs, out = kern.run(X0, W, loop.graph_parameters(n_sub))
+    return (xs, out, *_vm_run(loop, n_sub, X0, W))
+
+
 @pytest.mark.parametrize("refine", [True, False])
 @pytest.mark.parametrize("reference", [Sine(1e-6, 2.0), Step(2.5e-6)])
 def test_kernel_equals_the_vm(cache, tb, refine, reference):
@@ -60,10 +68,7 @@ def test_kernel_equals_the_vm(cache, tb, refine, reference):
     t = loop.T * np.arange(n)
     W = np.vstack([np.vstack(reference.evaluate(t)),
                    np.random.default_rng(1).normal(0.0, 5e-10, n)[None, :]])
-    X0 = np.concatenate([loop.plant.initial_state(), loop.controller.initial_state(0.0),
-                         [0.0]])
-    xs, out = kern.run(X0, W, loop.graph_parameters(n_sub))
-    xs_vm, out_vm = _vm_run(loop, n_sub, X0, W)
+    xs, out, xs_vm, out_vm = _kernel_and_vm(loop, kern, n_sub, W)
     assert np.max(np.abs(xs[:, 4])) > 1e-7  # the slide moved
     np.testing.assert_array_equal(xs, xs_vm)
     np.testing.assert_array_equal(out, out_vm)
@@ -145,10 +150,7 @@ def test_baked_plant_with_refinement_runs_and_equals_the_vm(cache, tb):
     n = 300
     t = loop.T * np.arange(n)
     W = np.vstack([np.vstack(Sine(1e-6, 2.0).evaluate(t)), np.zeros((1, n))])
-    X0 = np.concatenate([loop.plant.initial_state(), loop.controller.initial_state(0.0),
-                         [0.0]])
-    xs, out = kern.run(X0, W, loop.graph_parameters(n_sub))
-    xs_vm, out_vm = _vm_run(loop, n_sub, X0, W)
+    xs, out, xs_vm, out_vm = _kernel_and_vm(loop, kern, n_sub, W)
     assert np.max(np.abs(xs[:, 4])) > 1e-9  # the slide moved
     np.testing.assert_array_equal(xs, xs_vm)
     np.testing.assert_array_equal(out, out_vm)
